@@ -1,0 +1,347 @@
+"""Run an expanded campaign in worker processes, resume it, and merge its runs.
+
+Each run lives in ``<runs dir>/<run_id>/`` (run_id = first 16 hex of the case hash) with
+``case.toml`` and, once finished, ``result.nc`` (written atomically by the runner) or, if
+the runner raised, ``failed.json``. A result whose ``case_sha256`` attribute matches is
+never recomputed; a ``failed.json`` run is retried. Runs are independent, so a killed sweep
+loses at most the runs in flight. Backends: joblib loky (default, ``workers`` processes)
+or joblib's dask backend on a ``distributed.Client``; every run is single-threaded
+(threads = 1, NUMBA_NUM_THREADS = 1) so workers do not compete for cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from mudflow_cli import __version__
+from mudflow_cli.config.campaign import CampaignConfig, RunSpec
+from mudflow_cli.config.case import case_to_toml
+
+RESULT_NAME = "result.nc"
+FAILED_NAME = "failed.json"
+CASE_NAME = "case.toml"
+
+# units of keys commonly swept (CASE-FORMAT.md); other grid coordinates get units "1"/none
+KEY_UNITS = {
+    "material.density": "kg m-3", "material.yield_stress": "Pa",
+    "material.consistency": "Pa s^n", "material.flow_index": "1",
+    "material.regularization": "s", "material.max_viscosity": "Pa s",
+    "geometry.slope": "1", "geometry.gravity": "m s-2", "geometry.gate_height": "m",
+    "geometry.reservoir_length": "m", "geometry.flume_length": "m",
+    "gauge_settings.threshold": "m", "gauge_settings.interval": "s",
+    "numerics.dp": "m", "numerics.smoothing_ratio": "1", "numerics.mach": "1",
+    "numerics.theta_max": "1", "numerics.cfl": "1", "run.end_time": "s",
+}
+
+
+# --------------------------------------------------------------------------- run directories
+
+def default_runs_dir(campaign: CampaignConfig, output: Path | None) -> Path:
+    """``<output dir>/runs/<name>/`` when an output was given, else ``<campaign dir>/runs/<name>/``."""
+    parent = output.parent if output is not None else campaign.path.parent
+    return parent / "runs" / campaign.name
+
+
+def run_dir(runs_dir: Path, run: RunSpec) -> Path:
+    return Path(runs_dir) / run.run_id
+
+
+def run_state(runs_dir: Path, run: RunSpec) -> str:
+    """``"done"`` (result.nc with this case's hash), ``"failed"`` (failed.json, will be
+    retried) or ``"todo"``."""
+    d = run_dir(runs_dir, run)
+    if _result_matches(d / RESULT_NAME, run.sha256):
+        return "done"
+    if (d / FAILED_NAME).is_file():
+        return "failed"
+    return "todo"
+
+
+def _result_matches(path: Path, sha256: str) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        with xr.open_dataset(path, decode_times=False) as ds:   # header only
+            return ds.attrs.get("case_sha256") == sha256
+    except Exception:            # unreadable (e.g. truncated by hand): recompute it
+        return False
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def prepare_run_dir(runs_dir: Path, run: RunSpec) -> Path:
+    """Create the run directory and write its ``case.toml`` (the resolved case, verbatim)."""
+    d = run_dir(runs_dir, run)
+    d.mkdir(parents=True, exist_ok=True)
+    _write_text_atomic(d / CASE_NAME, case_to_toml(run.case))
+    return d
+
+
+def pending_runs(campaign: CampaignConfig, runs_dir: Path) -> list[RunSpec]:
+    """The runs a sweep still has to compute: every run not ``done`` (failed ones again)."""
+    return [r for r in campaign.runs if run_state(runs_dir, r) != "done"]
+
+
+# --------------------------------------------------------------------------- worker side
+
+@dataclass
+class RunOutcome:
+    """What a worker reports back (small: the data stays in result.nc)."""
+
+    run_id: str
+    status: str            # ok | unstable | failed
+    reason: str
+    wall_time_s: float
+
+
+def execute_run(run: RunSpec, directory: str) -> RunOutcome:
+    """Run one case single-threaded (in a worker process) and record its outcome on disk.
+
+    The runner writes ``result.nc`` atomically; if it raises, the run is recorded as
+    ``failed.json`` with the exception as reason, and nothing is written as result.nc.
+    """
+    if "numba" not in sys.modules:            # a fresh worker: size Numba's pool before import
+        os.environ["NUMBA_NUM_THREADS"] = "1"
+    from mudflow_cli import runner
+
+    d = Path(directory)
+    failed = d / FAILED_NAME
+    t0 = time.perf_counter()
+    try:
+        ds = runner.run_case(run.case, d / RESULT_NAME, threads=1)
+        status = str(ds.attrs.get("status", "ok"))
+        reason = str(ds.attrs.get("status_reason", ""))
+        ds.close()
+        failed.unlink(missing_ok=True)
+    except Exception as exc:  # noqa: BLE001 - any crash is this run's failure, not the sweep's
+        status, reason = "failed", f"{type(exc).__name__}: {exc}"
+        record = {"run_id": run.run_id, "case_sha256": run.sha256, "status": status,
+                  "status_reason": reason, "wall_time_s": time.perf_counter() - t0,
+                  "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "traceback": traceback.format_exc()}
+        _write_text_atomic(failed, json.dumps(record, indent=2))
+    return RunOutcome(run.run_id, status, reason, time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------- parent side
+
+def _backend_context(backend: str, workers: int, scheduler: str | None):
+    """(joblib parallel_config kwargs, n_jobs, cleanup callable) for a backend name."""
+    import joblib
+
+    if backend == "loky":
+        return joblib.parallel_config(backend="loky", inner_max_num_threads=1), workers, None
+    if backend == "dask":
+        from distributed import Client, LocalCluster
+
+        if scheduler:
+            client = Client(scheduler, set_as_default=False)
+            cluster = None
+        else:                                  # no cluster given: a local one, one run per process
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster, set_as_default=False)
+
+        def close():
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+        return joblib.parallel_config(backend="dask", client=client), -1, close
+    raise ValueError(f"unknown backend {backend!r}")
+
+
+def run_many(runs: list[RunSpec], runs_dir: Path, *, workers: int = 2, backend: str = "loky",
+             scheduler: str | None = None) -> Iterator[RunOutcome]:
+    """Run ``runs`` (e.g. pending_runs(...)) on a backend, yielding outcomes as they finish.
+
+    loky: ``workers`` local processes; dask: the cluster at ``scheduler``, or a local cluster
+    of ``workers`` single-threaded processes. One run per task (batch_size = 1).
+    """
+    import joblib
+
+    if not runs:
+        return
+    dirs = [str(prepare_run_dir(runs_dir, r)) for r in runs]
+    config, n_jobs, close = _backend_context(backend, min(workers, len(runs)), scheduler)
+    try:
+        with config:
+            parallel = joblib.Parallel(n_jobs=n_jobs, batch_size=1, pre_dispatch="n_jobs",
+                                       return_as="generator_unordered")
+            yield from parallel(joblib.delayed(execute_run)(r, d) for r, d in zip(runs, dirs))
+    finally:
+        if close is not None:
+            close()
+
+
+# --------------------------------------------------------------------------- merge
+
+@dataclass
+class _Row:
+    gauges: list[str]
+    gauge_x: np.ndarray
+    times: np.ndarray
+    depth: np.ndarray          # (time, gauge)
+    arrival: np.ndarray        # (gauge,)
+    status: str
+    reason: str
+    steps: int
+    wall_time: float
+    simulated_time: float
+    case_toml: str
+
+
+def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
+    from mudflow_cli.io.netcdf import open_mudsph_dataset
+
+    d = run_dir(runs_dir, run)
+    names = [g.name for g in run.case.gauges]
+    xs = np.array([g.x for g in run.case.gauges], dtype=float)
+    empty = dict(gauges=names, gauge_x=xs, times=np.zeros(0), depth=np.zeros((0, len(names))),
+                 arrival=np.full(len(names), np.nan), steps=0, simulated_time=np.nan,
+                 case_toml=case_to_toml(run.case))
+    if _result_matches(d / RESULT_NAME, run.sha256):
+        ds = open_mudsph_dataset(d / RESULT_NAME)     # loaded, file closed
+        a = ds.attrs
+        return _Row(gauges=[str(g) for g in ds["gauge"].values],
+                    gauge_x=np.asarray(ds["gauge_x"].values, float),
+                    times=np.asarray(ds["time"].values, float),
+                    depth=np.asarray(ds["depth"].transpose("time", "gauge").values, float),
+                    arrival=np.asarray(ds["arrival_time"].values, float),
+                    status=str(a.get("status", "ok")), reason=str(a.get("status_reason", "")),
+                    steps=int(a.get("steps", 0)), wall_time=float(a.get("wall_time_s", np.nan)),
+                    simulated_time=float(a.get("simulated_time_s", np.nan)),
+                    case_toml=str(a.get("case_toml", empty["case_toml"])))
+    if (d / FAILED_NAME).is_file():
+        rec = json.loads((d / FAILED_NAME).read_text(encoding="utf-8"))
+        return _Row(**empty, status="failed", reason=str(rec.get("status_reason", "")),
+                    wall_time=float(rec.get("wall_time_s", np.nan)))
+    reason = ("result.nc belongs to another case (case_sha256 differs)"
+              if (d / RESULT_NAME).exists() else "no result: not run yet")
+    return _Row(**empty, status="failed", reason=reason, wall_time=np.nan)
+
+
+def _str_array(values: Iterable[str]) -> np.ndarray:
+    return np.array(list(values), dtype=object)
+
+
+def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") -> xr.Dataset:
+    from mudflow_cli.io.netcdf import history_line
+
+    """The merged campaign dataset (docs/architecture.md "Merged campaign dataset").
+
+    Dimension ``run`` in campaign order, ``gauge`` (first-seen order), ``time`` (union of all
+    runs' sampling instants, NaN-padded).
+    """
+    runs = campaign.runs
+    rows = [_load_row(runs_dir, r) for r in runs]
+    gauges = list(dict.fromkeys(g for row in rows for g in row.gauges))
+    times = np.unique(np.concatenate([row.times for row in rows])) if rows else np.zeros(0)
+    nr, nt, ng = len(rows), len(times), len(gauges)
+    arrival = np.full((nr, ng), np.nan)
+    depth = np.full((nr, nt, ng), np.nan)
+    gx = np.full((nr, ng), np.nan)
+    for i, row in enumerate(rows):
+        gi = np.array([gauges.index(g) for g in row.gauges], dtype=int)
+        arrival[i, gi] = row.arrival
+        gx[i, gi] = row.gauge_x
+        if row.times.size:
+            ti = np.searchsorted(times, row.times)
+            depth[i, ti[:, None], gi[None, :]] = row.depth
+
+    def var(dims, data, units, long_name, **extra):
+        return xr.Variable(dims, data, {"units": units, "long_name": long_name, **extra})
+
+    same_x = np.all(np.isnan(gx) | np.isclose(gx, np.nanmax(gx, axis=0, initial=-np.inf)))
+    gauge_x = (var(("gauge",), np.nanmax(gx, axis=0), "m", "gauge position along the bed")
+               if same_x else var(("run", "gauge"), gx, "m", "gauge position along the bed"))
+    data_vars = {
+        "gauge_x": gauge_x,
+        "arrival_time": var(("run", "gauge"), arrival, "s", "front arrival time at gauge"),
+        "depth": var(("run", "time", "gauge"), depth, "m", "free-surface depth at gauge"),
+        "status": var(("run",), _str_array(r.status for r in rows), "1",
+                      "run status: ok, unstable or failed"),
+        "status_reason": var(("run",), _str_array(r.reason for r in rows), "1",
+                             "why a run did not finish ok"),
+        "steps": var(("run",), np.array([r.steps for r in rows], dtype=np.int64), "1",
+                     "time steps taken"),
+        "wall_time_s": var(("run",), np.array([r.wall_time for r in rows]), "s",
+                           "wall-clock time of the run"),
+        "simulated_time_s": var(("run",), np.array([r.simulated_time for r in rows]), "s",
+                                "simulated time reached"),
+        "case_toml": var(("run",), _str_array(r.case_toml for r in rows), "1",
+                         "resolved case file of the run (TOML)"),
+    }
+    coords = {
+        "gauge": ("gauge", _str_array(gauges), {"long_name": "gauge name"}),
+        "time": ("time", times, {"units": "s", "long_name": "gauge sampling time"}),
+        "run_id": ("run", _str_array(r.run_id for r in runs),
+                   {"long_name": "run id: first 16 hex digits of the case sha256"}),
+        "variant": ("run", _str_array(r.variant for r in runs),
+                    {"long_name": "campaign variant name"}),
+    }
+    for key, cname in campaign.coordinate_names.items():
+        values = np.array([r.params[key] for r in runs])
+        if values.dtype.kind in "US":
+            values = values.astype(object)
+        attrs = {"long_name": f"swept case key {key}", "mudsph_key": key}
+        if key in KEY_UNITS:
+            attrs["units"] = KEY_UNITS[key]
+        coords[cname] = ("run", values, attrs)
+
+    attrs = {
+        "Conventions": "CF-1.10",
+        "title": f"mudsph campaign {campaign.name}",
+        "source": f"mudsph {__version__} (SPH, Pasculli et al.)",
+        "history": history or history_line(f"sweep {campaign.path}"),
+        "mudsph_kind": "campaign",
+        "campaign_name": campaign.name,
+        "campaign_description": campaign.spec.campaign.description,
+        "campaign_toml": campaign.toml_text,
+        "campaign_overrides": " ".join(campaign.overrides),
+        "base_case": str(campaign.base_path),
+        "mudsph_version": __version__,
+        "numba_version": _version("numba"),
+    }
+    obs = getattr(runs[0].case, "observations", None) if runs else None
+    if obs is not None:
+        observed = getattr(obs, "arrival_time", {}) or {}
+        data_vars["observed_arrival_time"] = var(
+            ("gauge",), np.array([float(observed.get(g, np.nan)) for g in gauges]), "s",
+            "observed mean front arrival time")
+        attrs["observations_source"] = str(getattr(obs, "source", ""))
+        attrs["observations_relative_sigma"] = float(getattr(obs, "relative_sigma", np.nan))
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _version(dist: str) -> str:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def summarize(ds: xr.Dataset) -> dict[str, int]:
+    """Count of runs per status in a merged dataset."""
+    values, counts = np.unique(ds["status"].values.astype(str), return_counts=True)
+    return dict(zip(values.tolist(), counts.tolist()))
+
+
+__all__ = ["default_runs_dir", "run_dir", "run_state", "prepare_run_dir", "pending_runs",
+           "execute_run", "run_many", "merge_campaign", "summarize", "RunOutcome"]

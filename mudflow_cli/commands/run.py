@@ -1,0 +1,101 @@
+"""``mudsph run CASE.toml``: one case, one netCDF file, a table of arrival times."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from mudflow_cli.config.case import CaseConfig, load_case
+from mudflow_cli.errors import UserError
+
+
+def run(
+    case_file: Path = typer.Argument(..., metavar="CASE.toml", help="Case file (see docs/case-file.md)."),
+    output: Optional[Path] = typer.Option(
+        None, "-o", "--output", metavar="OUT.nc", help="Output netCDF file (default: out/<case.name>.nc)."
+    ),
+    set_: Optional[list[str]] = typer.Option(
+        None, "--set", metavar="KEY=VALUE", help="Override a case key, e.g. numerics.dp=0.006 (repeatable)."
+    ),
+    threads: Optional[int] = typer.Option(
+        None, "--threads", min=0, help="Numba threads, 0 = all cores (default: run.threads of the case)."
+    ),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+) -> None:
+    """Run one case and write its netCDF; exit 0 if the run's status is ok, 1 otherwise."""
+    case = load_case(case_file, set_ or [])
+    if threads is not None:
+        case = case.model_copy(update={"run": case.run.model_copy(update={"threads": threads})})
+    out_path = output if output is not None else default_output(case)
+    _prepare_output(out_path)
+
+    from mudflow_cli.runner import run_case  # heavy (Numba): only when a run is asked for
+
+    if quiet:
+        ds = run_case(case, out_path, case.run.threads, None)
+    else:
+        from mudflow_cli.progress import RunProgress
+
+        with RunProgress(case.run.end_time) as progress:
+            ds = run_case(case, out_path, case.run.threads, progress)
+
+    print_run_summary(ds, out_path, Console(file=sys.stdout))
+    if ds.attrs.get("status") != "ok":
+        raise typer.Exit(1)
+
+
+def default_output(case: CaseConfig) -> Path:
+    """``out/<case.name>.nc`` relative to the current directory."""
+    return Path("out") / f"{case.case.name}.nc"
+
+
+def _prepare_output(path: Path) -> None:
+    if path.is_dir():
+        raise UserError(f"{path}: expected an output file name, got a directory")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot create the output folder: {exc.strerror or exc}") from None
+
+
+def print_run_summary(ds, out_path: Path, console: Console) -> None:
+    """Gauge table (name, x, arrival time, observed if known) and one status line."""
+    table = Table(title=Text(str(ds.attrs.get("case_name", ""))) if ds.attrs.get("case_name") else None)
+    table.add_column(Text("gauge"))
+    table.add_column(Text("x [m]"), justify="right")  # Text: "[m]" is not rich markup
+    table.add_column(Text("arrival time [s]"), justify="right")
+    observed = "observed_arrival_time" in ds
+    if observed:
+        table.add_column(Text("observed [s]"), justify="right")
+    for i, name in enumerate(ds["gauge"].values):
+        row = [str(name), f"{float(ds['gauge_x'].values[i]):.3f}", _time(ds["arrival_time"].values[i])]
+        if observed:
+            value = float(ds["observed_arrival_time"].values[i])
+            row.append("-" if math.isnan(value) else f"{value:.3f}")
+        table.add_row(*(Text(cell) for cell in row))
+    console.print(table)
+
+    attrs = ds.attrs
+    status = str(attrs.get("status", "?"))
+    reason = str(attrs.get("status_reason", "") or "")
+    parts = [f"status: {status}" + (f" ({reason})" if reason else "")]
+    if "steps" in attrs:
+        parts.append(f"steps: {int(attrs['steps'])}")
+    if "simulated_time_s" in attrs:
+        parts.append(f"simulated: {float(attrs['simulated_time_s']):.3f} s")
+    if "wall_time_s" in attrs:
+        parts.append(f"wall time: {float(attrs['wall_time_s']):.1f} s")
+    parts.append(f"output: {out_path}")
+    console.print("  ".join(parts), highlight=False, markup=False, soft_wrap=True)
+
+
+def _time(value) -> str:
+    value = float(value)
+    return "not reached" if math.isnan(value) else f"{value:.3f}"

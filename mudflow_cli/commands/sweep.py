@@ -1,0 +1,151 @@
+"""``mudsph sweep CAMPAIGN.toml``: run a campaign (resumable) and merge it into one netCDF.
+
+Exit codes: 0 all runs ok; 1 some run unstable or failed (the merged file is still written);
+2 bad input (UserError); 130 interrupted (rerun the same command to resume).
+"""
+
+from __future__ import annotations
+
+import shlex
+import time
+from datetime import timedelta
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from mudflow_cli.errors import UserError
+
+BACKENDS = ("loky", "dask")
+
+
+def sweep(
+    campaign: Annotated[Path, typer.Argument(help="Campaign file (TOML).")],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Merged netCDF (default: <campaign name>.nc in the current directory).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, help="Worker processes (default: campaign.workers, itself 2 by default).")] = None,
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="List every run (hash, variant, parameters, done?) and run nothing.")] = False,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", help="KEY=VALUE override of the base case (campaign.* keys: of the campaign file).")] = None,
+    backend: Annotated[str | None, typer.Option(
+        "--backend", help="loky (local processes) or dask (default: loky; dask with --scheduler).")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="dask.distributed scheduler address, e.g. tcp://host:8786.")] = None,
+    runs_dir: Annotated[Path | None, typer.Option(
+        "--runs-dir", help="Per-run directories (default: <output dir>/runs/<name>/ with -o, "
+                           "else <campaign dir>/runs/<name>/).")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")] = False,
+) -> None:
+    """Run every case of a campaign (grid x variants), resuming finished runs, and merge them."""
+    from mudflow_cli import campaign as camp
+    from mudflow_cli.config.campaign import load_campaign
+
+    backend = backend or ("dask" if scheduler else "loky")
+    if backend not in BACKENDS:
+        raise UserError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if scheduler and backend != "dask":
+        raise UserError(f"--scheduler: expected --backend dask, got --backend {backend}")
+    cfg = load_campaign(campaign, set_ or [])
+    out = output if output is not None else Path.cwd() / f"{cfg.name}.nc"
+    rdir = runs_dir if runs_dir is not None else camp.default_runs_dir(cfg, output)
+    err = Console(stderr=True, quiet=quiet, markup=False, highlight=False)
+
+    if dry_run:
+        _print_plan(cfg, rdir)
+        return
+
+    todo = camp.pending_runs(cfg, rdir)
+    err.print(f"{cfg.name}: {len(cfg.runs)} runs, {len(cfg.runs) - len(todo)} already done, "
+              f"{len(todo)} to run ({backend}) in {rdir}")
+    t0 = time.perf_counter()
+    try:
+        with _SweepProgress(err, cfg.name, len(todo)) as progress:
+            for outcome in camp.run_many(todo, rdir, workers=workers or cfg.spec.campaign.workers,
+                                         backend=backend, scheduler=scheduler):
+                progress.advance(outcome.status == "ok")
+                if outcome.status != "ok":
+                    err.print(f"{outcome.run_id}: {outcome.status}: {outcome.reason}", style="yellow")
+    except KeyboardInterrupt:
+        done = sum(camp.run_state(rdir, r) == "done" for r in cfg.runs)
+        Console(stderr=True, markup=False).print(f"interrupted: {done}/{len(cfg.runs)} runs finished in {rdir}; "
+                                   "run the same command again to finish the rest")
+        raise typer.Exit(130) from None
+
+    from mudflow_cli.io.netcdf import history_line, write_netcdf_atomic
+
+    argv = ["sweep", str(campaign), "-o", str(out), "--runs-dir", str(rdir), "--backend", backend]
+    argv += [a for item in (set_ or []) for a in ("--set", item)]
+    argv += ["--scheduler", scheduler] if scheduler else []
+    history = history_line(shlex.join(argv))
+    ds = camp.merge_campaign(cfg, rdir, history=history)
+    write_netcdf_atomic(ds, out)
+    counts = camp.summarize(ds)
+    bad = len(cfg.runs) - counts.get("ok", 0)
+    err.print(f"{cfg.name}: {counts.get('ok', 0)} ok, {bad} not ok, "
+              f"{time.perf_counter() - t0:.1f} s -> {out}")
+    if bad:                                   # listed even with --quiet: these are problems
+        problems = Console(stderr=True, markup=False, highlight=False)
+        for rid, status, reason in zip(ds["run_id"].values, ds["status"].values,
+                                       ds["status_reason"].values):
+            if status != "ok":
+                problems.print(f"  {rid} {status}: {reason}")
+        raise typer.Exit(1)
+
+
+def _print_plan(cfg, rdir: Path) -> None:
+    """--dry-run: one row per run, on stdout."""
+    from mudflow_cli import campaign as camp
+
+    table = Table(title=f"{cfg.name}: {len(cfg.runs)} runs in {rdir}", box=None)
+    for col in ("run_id", "state", "variant", *cfg.coordinate_names.values()):
+        table.add_column(col)
+    for run in cfg.runs:
+        table.add_row(run.run_id, camp.run_state(rdir, run), run.variant,
+                      *(repr(run.params[k]) for k in cfg.coordinate_names))
+    Console(width=200, markup=False, highlight=False).print(table)
+
+
+class _SweepProgress:
+    """Runs done / failed / remaining and an ETA on stderr: a rich bar on a terminal, else
+    (logs, CI) one plain line per finished run."""
+
+    def __init__(self, console: Console, name: str, total: int):
+        self.console, self.name, self.total = console, name, total
+        self.done = self.failed = 0
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if console.is_terminal and not console.quiet and total:
+            self.bar = Progress(
+                TextColumn("{task.description}"), BarColumn(),
+                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(),
+                TextColumn("ETA"), TimeRemainingColumn(), console=console)
+            self.task = self.bar.add_task(name, total=total, counts=self.counts())
+
+    def counts(self) -> str:
+        remaining = self.total - self.done - self.failed
+        return f"{self.done} done, {self.failed} failed, {remaining} remaining"
+
+    def __enter__(self):
+        if self.bar is not None:
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def advance(self, ok: bool) -> None:
+        self.done += ok
+        self.failed += not ok
+        if self.bar is not None:
+            self.bar.update(self.task, advance=1, counts=self.counts())
+            return
+        finished = self.done + self.failed
+        eta = (time.perf_counter() - self.t0) / finished * (self.total - finished)
+        self.console.print(f"{self.name}: {self.counts()}, ETA {timedelta(seconds=round(eta))}",
+                           highlight=False)

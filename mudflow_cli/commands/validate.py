@@ -1,0 +1,93 @@
+"""``mudsph validate FILE.toml``: check a case (or observation) file and summarise it."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from mudflow_cli.config.case import CaseConfig, case_sha256, case_to_toml, load_case
+from mudflow_cli.config.loading import read_toml
+from mudflow_cli.config.observations import Observations, load_observations
+
+_MOMENTUM = {"stress": "eq. 5 (stress)", "cleary": "eq. 4 (Cleary)", "morris": "eq. 6 (Morris)"}
+
+
+def validate(
+    file: Path = typer.Argument(..., metavar="FILE.toml", help="Case file, or an observation file."),
+    set_: Optional[list[str]] = typer.Option(
+        None, "--set", metavar="KEY=VALUE", help="Override a case key, e.g. numerics.dp=0.006 (repeatable)."
+    ),
+    resolved: bool = typer.Option(False, "--resolved", help="Also print the resolved case (all defaults) as TOML."),
+) -> None:
+    """Validate FILE, print 'FILE: ok' and a summary; bad input exits 2 with one line per problem."""
+    if not set_ and is_observation_file(read_toml(file)):
+        obs = load_observations(file)
+        typer.echo(f"{file}: ok")
+        typer.echo(_wrap(observations_summary(obs)))
+        return
+    case = load_case(file, set_ or [])
+    typer.echo(f"{file}: ok")
+    typer.echo(_wrap(case_summary(case)))
+    if resolved:
+        typer.echo("")
+        typer.echo(case_to_toml(case), nl=False)
+
+
+def is_observation_file(raw: dict) -> bool:
+    """An observation file has top-level ``arrival_time`` and no ``[case]`` table."""
+    return "case" not in raw and "arrival_time" in raw
+
+
+def observations_summary(obs: Observations) -> str:
+    times = ", ".join(f"{k} = {v:g} s" for k, v in obs.arrival_time.items())
+    return (
+        f"Observation file: mean arrival times {times}; sigma_k = {obs.relative_sigma:g} mu_k (eq. 11); "
+        f"source: {obs.source}."
+    )
+
+
+def case_summary(case: CaseConfig) -> str:
+    """One paragraph: material, geometry, gauges, numerics, initial time-step limits, hash."""
+    m, g, n = case.material, case.geometry, case.numerics
+    cap = m.viscosity_cap()
+    cap_from = "max_viscosity" if m.max_viscosity is not None else (
+        "B tau_c" if m.yield_stress > 0 else ("K" if m.flow_index == 1 else "100 K")
+    )
+    theta = math.degrees(math.atan(g.slope))
+    reservoir = f"{g.reservoir.capitalize()} reservoir {g.reservoir_length_along_bed():.4g} m along the bed"
+    gauges = ", ".join(f"{gauge.name} at {gauge.x:g} m" for gauge in case.gauges)
+    h = n.smoothing_ratio * n.dp
+    c = math.sqrt(g.gravity * g.gate_height) / n.mach  # eq. 7 with H = gate_height
+    dt_acoustic = n.cfl * h / c  # at rest: |v|max = 0
+    dt_viscous = n.viscous_cfl * m.density * h * h / cap  # eta = cap at rest
+    density = "eq. 9 (Rusanov x %g)" % n.rusanov_coefficient if n.density_diffusion == "rusanov" else "eq. 3"
+    av = n.artificial_viscosity
+    art = "off" if av.alpha == 0 and av.beta == 0 else f"alpha = {av.alpha:g}, beta = {av.beta:g} (eq. 8)"
+    if n.boundary == "morris":
+        vb = f"v_b = -theta v_f, theta_max = {n.theta_max:g} (eq. 10)" if n.wall_velocity == "extrapolated" else "v_b = 0"
+        walls = f"Morris wall particles with {vb}"
+    else:
+        walls = "Monaghan-Kajtar boundary forces"
+    text = (
+        f"Case {case.case.name}: Herschel-Bulkley mud (eq. 2) rho0 = {m.density:g} kg/m3, tau_c = {m.yield_stress:g} Pa, "
+        f"K = {m.consistency:g} Pa s^n, n = {m.flow_index:.4g}, B = {m.regularization:g} s, viscosity cap "
+        f"{cap:g} Pa s ({cap_from}). {reservoir} behind a {g.gate_height:g} m gate on a bed of slope "
+        f"{g.slope:g} (theta = {theta:.2f} deg), {g.flume_length:g} m flume ({'closed' if g.end_wall else 'open'} end). "
+        f"{len(case.gauges)} gauge(s): {gauges}; arrival at depth >= {case.gauge_settings.threshold:g} m. "
+        f"dp = {n.dp:g} m, h = {h:.4g} m, c = {c:.4g} m/s (eq. 7, M = {n.mach:g}); momentum {_MOMENTUM[n.momentum]}, "
+        f"density {density}, artificial viscosity {art}, {walls}. Time-step limits at rest: acoustic "
+        f"{dt_acoustic:.2e} s, viscous {dt_viscous:.2e} s. Runs to {case.run.end_time:g} s at most, "
+        f"stopping {case.run.stop_after_last_arrival:g} s after the last arrival."
+    )
+    if case.observations is not None:
+        obs = case.observations
+        text += f" Observations for {', '.join(obs.arrival_time)} from {obs.source}."
+    return text + f" sha256 {case_sha256(case)[:16]}."
+
+
+def _wrap(text: str) -> str:
+    return textwrap.fill(text, width=100, break_on_hyphens=False)

@@ -1,0 +1,285 @@
+"""The case file: pydantic models, cross-field checks, loading, canonical TOML and its hash.
+
+Key names are the contract of /work/shared/CASE-FORMAT.md (plus documented additions, see
+docs/case-file.md). Units are SI. Equation numbers are those of Pasculli et al.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import pydantic
+import tomli_w
+from pydantic import Field
+
+from mudflow_cli.config.loading import (
+    TomlModel,
+    apply_overrides,
+    format_validation_error,
+    raise_checks,
+    read_toml,
+)
+from mudflow_cli.config.observations import Observations
+
+
+class CaseSection(TomlModel):
+    """``[case]``: identity of the run."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9._-]+$", description="used in output names and datasets")
+    description: str = ""
+
+
+class MaterialSection(TomlModel):
+    """``[material]``: Herschel–Bulkley fluid with Papanastasiou regularisation (eq. 2)."""
+
+    density: float = Field(gt=0, description="rho0, kg/m3 (eq. 7)")
+    yield_stress: float = Field(ge=0, description="tau_c, Pa (eq. 2); 0 = power-law / Newtonian")
+    consistency: float = Field(gt=0, description="K, Pa s^n (eq. 2)")
+    flow_index: float = Field(gt=0, le=2, description="n, - (eq. 2)")
+    regularization: float = Field(10.0, gt=0, description="B, s (eq. 2)")
+    max_viscosity: float | None = Field(None, gt=0, description="cap on eta, Pa s")
+
+    def viscosity_cap(self) -> float:
+        """Upper bound on the effective viscosity eta (Pa s).
+
+        ``max_viscosity`` if set; else B * tau_c (the regularised eta at zero strain rate,
+        eq. 2) when tau_c > 0; else K for a Newtonian fluid (n = 1, eta = K exactly); else
+        100 K (a power-law fluid, whose eta diverges at zero strain rate for n < 1).
+        """
+        if self.max_viscosity is not None:
+            return self.max_viscosity
+        if self.yield_stress > 0:
+            return self.regularization * self.yield_stress
+        if self.flow_index == 1:
+            return self.consistency
+        return 100.0 * self.consistency
+
+
+class GeometrySection(TomlModel):
+    """``[geometry]``: bed-aligned 2D flume, gate at x = 0, reservoir at x < 0."""
+
+    slope: float = Field(0.0, ge=0, le=1, description="tan(theta) of the bed, -")
+    gravity: float = Field(9.81, gt=0, description="g, m/s2")
+    reservoir: Literal["wedge", "box"] = "wedge"
+    gate_height: float = Field(gt=0, description="H, m: vertical material height at the gate (eq. 7)")
+    reservoir_length: float | None = Field(None, gt=0, description="m along the bed")
+    flume_length: float = Field(gt=0, description="m of bed downstream of the gate")
+    end_wall: bool = False
+
+    def wedge_length_along_bed(self) -> float:
+        """Length along the bed (m) at which a horizontal free surface at the gate height
+        meets the bed: gate_height / sin(atan(slope)) (inf on a flat bed)."""
+        if self.slope == 0:
+            return math.inf
+        return self.gate_height / math.sin(math.atan(self.slope))
+
+    def reservoir_length_along_bed(self) -> float:
+        """Effective reservoir length along the bed, m: the given one, or for a wedge the full wedge."""
+        if self.reservoir_length is not None:
+            return self.reservoir_length
+        return self.wedge_length_along_bed()
+
+    @pydantic.model_validator(mode="after")
+    def _check_reservoir(self) -> GeometrySection:
+        problems = []
+        if self.reservoir == "box" and self.reservoir_length is None:
+            problems.append((("reservoir_length",), 'expected a length > 0 m (required when reservoir = "box")', None))
+        if self.reservoir == "wedge":
+            if self.slope == 0:
+                problems.append(
+                    (("slope",), 'expected slope > 0 for reservoir = "wedge" (on a flat bed use reservoir = "box")', 0.0)
+                )
+            elif self.reservoir_length is not None:
+                limit = self.wedge_length_along_bed()
+                if self.reservoir_length > limit * (1 + 1e-12):
+                    problems.append(
+                        (
+                            ("reservoir_length",),
+                            f"expected <= gate_height / sin(atan(slope)) = {limit:.6g} m for a wedge",
+                            self.reservoir_length,
+                        )
+                    )
+        raise_checks("geometry", problems)
+        return self
+
+
+class Gauge(TomlModel):
+    """``[[gauges]]``: a free-surface (ultrasonic) gauge at x along the bed from the gate, m."""
+
+    name: str = Field(min_length=1)
+    x: float = Field(gt=0, description="m along the bed from the gate")
+
+
+class GaugeSettings(TomlModel):
+    """``[gauge_settings]``: how depths are sampled and arrival is detected."""
+
+    threshold: float = Field(0.003, gt=0, description="m of depth that counts as arrival")
+    interval: float = Field(0.005, gt=0, description="s between depth samples")
+
+
+class ArtificialViscosity(TomlModel):
+    """``numerics.artificial_viscosity``: Monaghan–Gingold alpha, beta of eq. 8 (0 = off)."""
+
+    alpha: float = Field(0.0, ge=0)
+    beta: float = Field(0.0, ge=0)
+
+
+class NumericsSection(TomlModel):
+    """``[numerics]``: SPH discretisation choices (Table 2 of the paper) and time-step control."""
+
+    dp: float = Field(gt=0, description="initial particle spacing, m")
+    smoothing_ratio: float = Field(1.5, ge=1.0, le=3.0, description="h / dp, -")
+    mach: float = Field(0.2, gt=0, lt=1, description="M in c = sqrt(g H) / M (eq. 7)")
+    momentum: Literal["stress", "cleary", "morris"] = "morris"
+    density_diffusion: Literal["none", "rusanov"] = "rusanov"
+    rusanov_coefficient: float = Field(1.0, ge=0, description="multiplies the diffusive term of eq. 9")
+    artificial_viscosity: ArtificialViscosity = Field(default_factory=ArtificialViscosity)
+    boundary: Literal["morris", "monaghan"] = "morris"
+    wall_velocity: Literal["extrapolated", "zero"] = "extrapolated"
+    theta_max: float = Field(1.5, ge=1, description="theta_max of eq. 10")
+    cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
+    viscous_cfl: float = Field(0.125, gt=0, le=1, description="dt <= viscous_cfl rho h^2 / eta_max")
+    force_cfl: float = Field(0.25, gt=0, le=1, description="dt <= force_cfl sqrt(h / |a|max)")
+    wall_layers: int = Field(0, ge=0, description="0 = enough layers to fill the kernel support")
+    density_band: float = Field(0.25, gt=0, lt=1, description="|rho/rho0 - 1| beyond which a run is unstable")
+
+
+class RunSection(TomlModel):
+    """``[run]``: when to stop and how many threads."""
+
+    end_time: float = Field(8.0, gt=0, description="s, upper bound of simulated time")
+    stop_after_last_arrival: float = Field(0.5, ge=0, description="s after the last gauge is reached")
+    threads: int = Field(0, ge=0, description="Numba threads; 0 = all cores")
+
+
+class OutputSection(TomlModel):
+    """``[output]``: particle snapshots."""
+
+    snapshot_interval: float = Field(0.0, ge=0, description="s between snapshots; 0 = none")
+    vtu: bool = False
+
+
+class CaseConfig(TomlModel):
+    """A whole case file. Sections are named like the TOML tables."""
+
+    case: CaseSection
+    material: MaterialSection
+    geometry: GeometrySection
+    gauges: list[Gauge] = Field(min_length=1)
+    gauge_settings: GaugeSettings = Field(default_factory=GaugeSettings)
+    numerics: NumericsSection
+    run: RunSection = Field(default_factory=RunSection)
+    output: OutputSection = Field(default_factory=OutputSection)
+    observations: Observations | None = None
+
+    @pydantic.model_validator(mode="after")
+    def _cross_checks(self) -> CaseConfig:
+        geo = self.geometry
+        problems: list[tuple[tuple, str, Any]] = []
+        seen: dict[str, int] = {}
+        for i, gauge in enumerate(self.gauges):
+            if not gauge.x < geo.flume_length:
+                problems.append(
+                    (("gauges", i, "x"), f"expected 0 < x < geometry.flume_length = {geo.flume_length:g}", gauge.x)
+                )
+            if gauge.name in seen:
+                problems.append(
+                    (("gauges", i, "name"), f"expected a unique name (also gauges[{seen[gauge.name]}].name)", gauge.name)
+                )
+            seen.setdefault(gauge.name, i)
+        if not self.gauge_settings.threshold < geo.gate_height:
+            problems.append(
+                (
+                    ("gauge_settings", "threshold"),
+                    f"expected a depth < geometry.gate_height = {geo.gate_height:g} m",
+                    self.gauge_settings.threshold,
+                )
+            )
+        if geo.gate_height / self.numerics.dp < 4:
+            problems.append(
+                (
+                    ("numerics", "dp"),
+                    f"expected dp <= geometry.gate_height / 4 = {geo.gate_height / 4:g} m "
+                    "(at least 4 particles across the gate height)",
+                    self.numerics.dp,
+                )
+            )
+        if self.output.vtu and self.output.snapshot_interval == 0:
+            problems.append(
+                (("output", "vtu"), "expected false when output.snapshot_interval = 0 (no snapshots to write)", True)
+            )
+        if self.observations is not None:
+            names = [g.name for g in self.gauges]
+            for name in self.observations.arrival_time:
+                if name not in seen:
+                    problems.append(
+                        (
+                            ("observations", "arrival_time", name),
+                            f"expected the name of a gauge of this case (one of {', '.join(names)})",
+                            self.observations.arrival_time[name],
+                        )
+                    )
+        raise_checks("CaseConfig", problems)
+        return self
+
+
+def validate_case(raw: Mapping[str, Any], source: str, overridden: Iterable[str] = ()) -> CaseConfig:
+    """Validate a parsed case dict; errors -> UserError, one ``SOURCE: key: ...`` line each."""
+    try:
+        return CaseConfig.model_validate(raw)
+    except pydantic.ValidationError as exc:
+        raise format_validation_error(exc, source, CaseConfig, overridden) from None
+
+
+def load_case(path: str | Path, overrides: Iterable[str] | Mapping[str, Any] = ()) -> CaseConfig:
+    """read_toml -> apply_overrides (``"dotted.key=value"`` strings or a mapping) -> validate_case."""
+    source = str(path)
+    if not isinstance(overrides, Mapping):
+        overrides = list(overrides)
+    raw = apply_overrides(read_toml(path), overrides, source)
+    keys = overrides.keys() if isinstance(overrides, Mapping) else [o.partition("=")[0].strip() for o in overrides]
+    return validate_case(raw, source, keys)
+
+
+def case_to_toml(case: CaseConfig) -> str:
+    """The resolved case (every default filled in, None omitted) as TOML, in model field order.
+
+    Laid out like CASE-FORMAT.md: one ``[table]`` per section, ``[[gauges]]`` items, and
+    nested tables (``artificial_viscosity``, ``arrival_time``) inline. Values are written by
+    tomli_w, so floats round-trip exactly.
+    """
+    chunks = []
+    for section, value in case.model_dump(mode="python", exclude_none=True).items():
+        if isinstance(value, list):
+            chunks.extend(f"[[{section}]]\n{_toml_body(item)}" for item in value)
+        else:
+            chunks.append(f"[{section}]\n{_toml_body(value)}")
+    return "\n".join(chunks)
+
+
+def _toml_body(table: Mapping[str, Any]) -> str:
+    lines = []
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            inner = ", ".join(_toml_pair(k, v) for k, v in value.items())
+            lines.append(f"{key} = {{ {inner} }}")
+        else:
+            lines.append(_toml_pair(key, value))
+    return "".join(line + "\n" for line in lines)
+
+
+def _toml_pair(key: str, value: Any) -> str:
+    """``key = value`` with tomli_w's quoting of both."""
+    return tomli_w.dumps({key: value}).rstrip("\n")
+
+
+def case_sha256(case: CaseConfig) -> str:
+    """sha256 (hex) of case_to_toml with ``run.threads`` reset to its default: the identity of
+    a run's results (threads do not change them)."""
+    default_threads = RunSection.model_fields["threads"].default
+    canonical = case.model_copy(update={"run": case.run.model_copy(update={"threads": default_threads})})
+    return hashlib.sha256(case_to_toml(canonical).encode("utf-8")).hexdigest()

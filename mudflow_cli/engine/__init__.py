@@ -1,0 +1,7 @@
+"""The SPH engine: Numba kernels on plain arrays (no pydantic, no files, no printing).
+
+`solver.Engine` drives them one time step at a time; everything else in this package is a
+small, separately testable piece of physics named after its equation in the paper.
+"""
+
+from mudflow_cli.engine.solver import Engine, EngineOptions, ParticleArrays  # noqa: F401

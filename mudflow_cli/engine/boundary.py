@@ -1,0 +1,85 @@
+"""Solid walls.
+
+Morris wall particles (the paper's Models 1-3): fixed layers of particles behind each wall. Each
+wall particle carries its wall line n . r = off (n the unit normal pointing into the fluid).
+- Viscous terms see the wall particle with the extrapolated velocity of eq. 10,
+  v_b = -theta v_f, theta = min(theta_max, 1 + d_w / d_f), d_w, d_f the distances of the wall and
+  fluid particle from the wall line (Morris, Fox & Zhu 1997), or v_b = 0 ("zero", Sim 9).
+- Pressure: the wall particle's pressure is extrapolated from its fluid neighbours so that a
+  hydrostatic column is held without leakage (Adami, Hu & Adams 2012, eq. 27, fixed walls):
+      p_w = [ sum_f p_f W_wf + g . sum_f rho_f (r_w - r_f) W_wf ] / sum_f W_wf,  p_w >= 0,
+  and its density follows from eq. 7, rho_w = rho0 + p_w / c^2.
+  A wall particle with no fluid neighbour keeps p_w = 0 and takes no part.
+
+Monaghan–Kajtar (2009) boundary forces (the paper's Model-0): one line of boundary particles on
+the wall line, spacing db = dp / beta; each repels a fluid particle within 2h with
+  a_i = (K / beta) r_ik / |r_ik|^2 Phi(|r_ik| / h) 2 m_k / (m_i + m_k),
+Phi the dimensionless Wendland C4 shape (Phi(0) = 1), K = g H (H the initial dam height).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from mudflow_cli.engine.kernel import kernel_shape, kernel_w
+
+WALL_EXTRAPOLATED = 0
+WALL_ZERO = 1
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
+    """Velocity a wall particle shows fluid particle f in viscous terms (eq. 10)."""
+    if mode == WALL_ZERO:
+        return 0.0, 0.0
+    d_w = off - (nx * xw + ny * yw)
+    d_f = nx * xf + ny * yf - off
+    if d_f > 0.0:
+        theta = 1.0 + d_w / d_f
+        if theta > theta_max:
+            theta = theta_max
+    else:
+        theta = theta_max
+    return -theta * uf, -theta * vf
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, rho, kind, rho0, c2,
+                       gx, gy, h, per_x, per_y, lx, ly, p_wall, rho_wall):
+    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target."""
+    nt = targets.size
+    for t in prange(n_fluid_targets, nt):
+        w = targets[t]
+        sw = 0.0
+        sp = 0.0
+        sg = 0.0
+        for k in range(start[t], start[t + 1]):
+            j = nbr[k]
+            dx = x[w] - x[j]
+            dy = y[w] - y[j]
+            if per_x:
+                dx -= lx * np.rint(dx / lx)
+            if per_y:
+                dy -= ly * np.rint(dy / ly)
+            wk = kernel_w(math.sqrt(dx * dx + dy * dy), h)
+            sw += wk
+            sp += c2 * (rho[j] - rho0) * wk
+            sg += rho[j] * (gx * dx + gy * dy) * wk
+        if sw > 0.0:
+            p = (sp + sg) / sw
+            if p < 0.0:
+                p = 0.0
+        else:
+            p = 0.0
+        p_wall[w] = p
+        rho_wall[w] = rho0 + p / c2
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def monaghan_kajtar_pair(k_over_beta, m_i, m_k, dx, dy, r2, h):
+    """Monaghan–Kajtar repulsion on fluid i from boundary particle k [m/s^2]."""
+    if r2 <= 0.0:
+        return 0.0, 0.0
+    s = k_over_beta * kernel_shape(math.sqrt(r2) / h) / r2 * 2.0 * m_k / (m_i + m_k)
+    return s * dx, s * dy

@@ -1,0 +1,145 @@
+"""Symplectic time integration and time-step control.
+
+Position-Verlet (drift-kick-drift, one force evaluation per step, cf. Kajtar & Monaghan 2008):
+    r* = r^n + dt/2 v^n,   rho* = rho^n + dt/2 (drho/dt)^(n-1/2)
+    a^(n+1/2), (drho/dt)^(n+1/2) = forces(r*, v^n, rho*)
+    v^(n+1) = v^n + dt a^(n+1/2),  rho^(n+1) = rho^n + dt (drho/dt)^(n+1/2),
+    r^(n+1) = r* + dt/2 v^(n+1)
+The velocity-dependent (viscous) terms see v^n, so that they are a forward-Euler update whose
+stability limit is the usual dt <= 0.125 rho h^2 / eta; a half-kicked v* = v^n + dt/2 a^(n-1/2)
+would halve that limit (its amplification matrix for a = lambda v is unstable beyond
+|lambda dt| = 1), and the viscous limit is what sets the cost of every mud run.
+
+Time step: dt = min( C_ac h / (c + |v|max),  C_visc rho0 h^2 / eta_max,  C_f sqrt(h / |a|max) ),
+eta_max the current maximum viscosity over live fluid particles. The viscous limit is divided by 3
+for eq. 4, whose operator (eta/rho)(lap v + 2 grad div v) has eigenvalues up to 3x the Laplacian's
+(a Poiseuille start-up goes unstable at C_visc = 0.125 with eq. 4, not at 0.06).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from mudflow_cli.engine.cells import FLUID
+
+OK = 0
+NAN = 1
+DENSITY = 2
+LEAK = 3
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos):
+    """Half drift of positions and density; the viscous terms see v^n (us = u)."""
+    half = 0.5 * dt
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            continue
+        xs[i] = x[i] + half * u[i]
+        ys[i] = y[i] + half * v[i]
+        us[i] = u[i]
+        vs[i] = v[i]
+        rhos[i] = rho[i] + half * drho[i]
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, x, y):
+    """Full kick of velocity and density, second half drift of positions (in place)."""
+    half = 0.5 * dt
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            continue
+        u[i] += dt * ax[i]
+        v[i] += dt * ay[i]
+        rho[i] += dt * drho[i]
+        x[i] = xs[i] + half * u[i]
+        y[i] = ys[i] + half * v[i]
+
+
+@njit(cache=True)
+def wrap_periodic(nf, kind, x, y, per_x, per_y, x0, lx, y0, ly):
+    """Bring fluid particles back into the periodic box."""
+    for i in range(nf):
+        if kind[i] != FLUID:
+            continue
+        if per_x:
+            x[i] = x0 + (x[i] - x0) % lx
+        if per_y:
+            y[i] = y0 + (y[i] - y0) % ly
+
+
+@njit(cache=True)
+def max_displacement2(nf, kind, x, y, xb, yb, per_x, per_y, lx, ly):
+    """Largest squared displacement of a live fluid particle since (xb, yb)."""
+    m = 0.0
+    for i in range(nf):
+        if kind[i] != FLUID:
+            continue
+        dx = x[i] - xb[i]
+        dy = y[i] - yb[i]
+        if per_x:
+            dx -= lx * np.rint(dx / lx)
+        if per_y:
+            dy -= ly * np.rint(dy / ly)
+        d = dx * dx + dy * dy
+        if d > m:
+            m = d
+    return m
+
+
+@njit(cache=True)
+def time_step(nf, kind, u, v, ax, ay, eta, h, c, rho0, cfl, viscous_cfl, force_cfl,
+              viscous_factor):
+    """(dt, dt_acoustic, dt_viscous, dt_force, vmax, eta_max) over live fluid particles."""
+    v2 = 0.0
+    a2 = 0.0
+    emax = 0.0
+    for i in range(nf):
+        if kind[i] != FLUID:
+            continue
+        s = u[i] * u[i] + v[i] * v[i]
+        if s > v2:
+            v2 = s
+        s = ax[i] * ax[i] + ay[i] * ay[i]
+        if s > a2:
+            a2 = s
+        if eta[i] > emax:
+            emax = eta[i]
+    vmax = math.sqrt(v2)
+    dt_ac = cfl * h / (c + vmax)
+    dt_visc = np.inf
+    if emax > 0.0:
+        dt_visc = viscous_factor * viscous_cfl * rho0 * h * h / emax
+    dt_f = np.inf
+    if a2 > 0.0:
+        dt_f = force_cfl * math.sqrt(h / math.sqrt(a2))
+    return min(dt_ac, dt_visc, dt_f), dt_ac, dt_visc, dt_f, vmax, emax
+
+
+@njit(cache=True)
+def outflow_and_check(nf, kind, x, y, u, v, rho, outflow_x, leak_xmin, leak_xmax, leak_ymin,
+                      rho0, density_band):
+    """Remove fluid beyond the open end; then look for trouble.
+
+    Returns (removed, code, index): code OK, NAN (non-finite state), DENSITY (|rho/rho0 - 1| >
+    band) or LEAK (a particle more than half a spacing through a wall), index the first culprit.
+    """
+    removed = 0
+    for i in range(nf):
+        if kind[i] != FLUID:
+            continue
+        if x[i] > outflow_x:
+            kind[i] = 2
+            removed += 1
+    for i in range(nf):
+        if kind[i] != FLUID:
+            continue
+        if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i])
+                and np.isfinite(v[i]) and np.isfinite(rho[i])):
+            return removed, NAN, i
+        if abs(rho[i] / rho0 - 1.0) > density_band:
+            return removed, DENSITY, i
+        if y[i] < leak_ymin or x[i] < leak_xmin or x[i] > leak_xmax:
+            return removed, LEAK, i
+    return removed, OK, -1

@@ -1,0 +1,195 @@
+"""The two fused pair loops of one force evaluation (gather form: each fluid particle sums over
+its neighbour list, so threads never write to the same place and 1 or N threads give the same
+bits).
+
+Pass 1, `density_strain_pass`: d rho/dt (eq. 3, eq. 9), the velocity gradient, the shear rate and
+viscosity (eq. 2) and, for eq. 5, the deviatoric stress; caches F_ij per pair for pass 2.
+Pass 2, `momentum_pass`: pressure + viscous (eq. 4 | 5 | 6) + artificial viscosity (eq. 8) +
+walls (Morris particles or Monaghan–Kajtar forces) + gravity.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from mudflow_cli.engine.boundary import monaghan_kajtar_pair, wall_velocity
+from mudflow_cli.engine.cells import WALL
+from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
+from mudflow_cli.engine.kernel import kernel_f
+from mudflow_cli.engine.momentum import (CLEARY, MORRIS, STRESS, artificial_viscosity_pair,
+                                         cleary_pair, morris_pair, pressure_pair, stress_pair)
+from mudflow_cli.engine.rheology import hb_viscosity, shear_rate
+
+BOUNDARY_MORRIS = 0
+BOUNDARY_MONAGHAN = 1
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, kind,
+                        wnx, wny, woff, rho_wall, h, c, rusanov_coef, hydro_x, hydro_y,
+                        boundary, wall_mode,
+                        theta_max, K, n_index, tau_c, B, eta_cap, momentum, correct_gradient,
+                        per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy):
+    """Pass 1 over fluid targets. Writes fcache[k], drho, eta and (eq. 5) tau.
+
+    (hydro_x, hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
+    With `correct_gradient` the velocity gradient is renormalised, L <- L M^-1 with
+    M = -sum_j V_j r_ij (x) grad_i W_ij (Bonet & Lok 1999), exact for any linear velocity field
+    even where the kernel is truncated (free surface); left uncorrected where det M <= 0.05
+    (a particle with almost no neighbours).
+    """
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        xi = x[i]
+        yi = y[i]
+        ui = u[i]
+        vi = v[i]
+        rhoi = rho[i]
+        d = 0.0
+        lxx = 0.0
+        lxy = 0.0
+        lyx = 0.0
+        lyy = 0.0
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
+        for k in range(start[t], start[t + 1]):
+            j = nbr[k]
+            dx = xi - x[j]
+            dy = yi - y[j]
+            if per_x:
+                dx -= lx * np.rint(dx / lx)
+            if per_y:
+                dy -= ly * np.rint(dy / ly)
+            r = math.sqrt(dx * dx + dy * dy)
+            f = kernel_f(r, h)
+            fcache[k] = f
+            if f == 0.0:
+                continue
+            mj = mass[j]
+            if kind[j] == WALL:
+                if boundary != BOUNDARY_MORRIS:
+                    continue
+                rhoj = rho_wall[j]
+                # continuity sees the wall's own (zero) velocity
+                d += continuity_pair(mj, ui, vi, dx, dy, f)
+                ujv, vjv = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
+                                         x[j], y[j], xi, yi, ui, vi)
+            else:
+                rhoj = rho[j]
+                ujv = u[j]
+                vjv = v[j]
+                d += continuity_pair(mj, ui - ujv, vi - vjv, dx, dy, f)
+            if rusanov_coef > 0.0:
+                d += rusanov_coef * rusanov_pair(mj, rhoi, rhoj, c, r, f,
+                                                 hydro_x * dx + hydro_y * dy)
+            vol = mj / rhoj * f
+            dux = ujv - ui
+            duy = vjv - vi
+            lxx += vol * dux * dx
+            lxy += vol * dux * dy
+            lyx += vol * duy * dx
+            lyy += vol * duy * dy
+            mxx -= vol * dx * dx
+            mxy -= vol * dx * dy
+            myy -= vol * dy * dy
+        drho[i] = d
+        if correct_gradient:
+            det = mxx * myy - mxy * mxy
+            if det > 0.05:
+                # L <- L M^-1, M = -sum V_j r_ij (x) grad W_ij: exact for linear velocity fields
+                ixx = myy / det
+                ixy = -mxy / det
+                iyy = mxx / det
+                lxx, lxy = lxx * ixx + lxy * ixy, lxx * ixy + lxy * iyy
+                lyx, lyy = lyx * ixx + lyy * ixy, lyx * ixy + lyy * iyy
+        g = shear_rate(lxx, lxy, lyx, lyy)
+        e = hb_viscosity(g, K, n_index, tau_c, B, eta_cap)
+        eta[i] = e
+        if momentum == STRESS:
+            txx[i] = e * (lxx - lyy)          # 2 eta D'_xx
+            txy[i] = e * (lxy + lyx)          # 2 eta D'_xy
+            tyy[i] = -e * (lxx - lyy)
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho, mass, kind,
+                  wnx, wny, woff, rho_wall, p_wall, eta, txx, txy, tyy, h, c, rho0,
+                  gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
+                  per_x, per_y, lx, ly, ax, ay):
+    """Pass 2 over fluid targets: total acceleration of each fluid particle."""
+    eps = 0.01 * h * h
+    c2 = c * c
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        xi = x[i]
+        yi = y[i]
+        ui = u[i]
+        vi = v[i]
+        rhoi = rho[i]
+        mi = mass[i]
+        pi = c2 * (rhoi - rho0)
+        etai = eta[i]
+        axi = gx
+        ayi = gy
+        for k in range(start[t], start[t + 1]):
+            j = nbr[k]
+            dx = xi - x[j]
+            dy = yi - y[j]
+            if per_x:
+                dx -= lx * np.rint(dx / lx)
+            if per_y:
+                dy -= ly * np.rint(dy / ly)
+            r2 = dx * dx + dy * dy
+            mj = mass[j]
+            if kind[j] == WALL:
+                if boundary != BOUNDARY_MORRIS:
+                    fx, fy = monaghan_kajtar_pair(mk_k_over_beta, mi, mj, dx, dy, r2, h)
+                    axi += fx
+                    ayi += fy
+                    continue
+                f = fcache[k]
+                if f == 0.0:
+                    continue
+                rhoj = rho_wall[j]
+                pj = p_wall[j]
+                etaj = etai
+                uj, vj = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
+                                       x[j], y[j], xi, yi, ui, vi)
+                txxj = txx[i]
+                txyj = txy[i]
+                tyyj = tyy[i]
+            else:
+                f = fcache[k]
+                if f == 0.0:
+                    continue
+                rhoj = rho[j]
+                pj = c2 * (rhoj - rho0)
+                etaj = eta[j]
+                uj = u[j]
+                vj = v[j]
+                txxj = txx[j]
+                txyj = txy[j]
+                tyyj = tyy[j]
+            fx, fy = pressure_pair(mj, pi, rhoi, pj, rhoj, dx, dy, f)
+            axi += fx
+            ayi += fy
+            vxij = ui - uj
+            vyij = vi - vj
+            if momentum == MORRIS:
+                fx, fy = morris_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, r2, eps, f)
+            elif momentum == CLEARY:
+                fx, fy = cleary_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, dx, dy, r2, eps, f)
+            else:
+                fx, fy = stress_pair(mj, rhoi, txx[i], txy[i], tyy[i], rhoj, txxj, txyj, tyyj,
+                                     dx, dy, f)
+            axi += fx
+            ayi += fy
+            if alpha > 0.0 or beta > 0.0:
+                fx, fy = artificial_viscosity_pair(mj, rhoi, rhoj, c, h, alpha, beta, vxij, vyij,
+                                                   dx, dy, r2, eps, f)
+                axi += fx
+                ayi += fy
+        ax[i] = axi
+        ay[i] = ayi

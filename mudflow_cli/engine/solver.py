@@ -1,0 +1,255 @@
+"""`Engine`: particle state + options, advanced one symplectic step at a time.
+
+Plain Python around the Numba kernels: it holds arrays and numbers, never reads files, never
+prints. Fluid particles occupy indices [0, n_fluid), wall particles [n_fluid, n).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mudflow_cli.engine import boundary, cells, integrate, momentum, rates
+
+MOMENTUM = {"stress": momentum.STRESS, "cleary": momentum.CLEARY, "morris": momentum.MORRIS}
+BOUNDARY = {"morris": rates.BOUNDARY_MORRIS, "monaghan": rates.BOUNDARY_MONAGHAN}
+WALL_VELOCITY = {"extrapolated": boundary.WALL_EXTRAPOLATED, "zero": boundary.WALL_ZERO}
+STATUS_TEXT = {integrate.NAN: "non-finite position, velocity or density",
+               integrate.DENSITY: "density left the allowed band",
+               integrate.LEAK: "a fluid particle went through a wall"}
+
+
+@dataclass
+class ParticleArrays:
+    """Initial particles (SI). Walls carry their wall line n . r = off (n into the fluid)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    rho: np.ndarray
+    mass: np.ndarray
+    n_fluid: int
+    wall_nx: np.ndarray          # (n,) zeros for fluid
+    wall_ny: np.ndarray
+    wall_off: np.ndarray
+
+
+@dataclass
+class EngineOptions:
+    """Numerical and physical parameters (SI units; names follow the case file)."""
+
+    dp: float
+    h: float
+    rho0: float
+    sound_speed: float                      # c of eq. 7
+    gravity: tuple[float, float]            # (gx, gy) in the bed frame
+    consistency: float                      # K
+    flow_index: float                       # n
+    yield_stress: float                     # tau_c
+    regularization: float                   # B
+    viscosity_cap: float                    # eta_max
+    momentum: str = "morris"
+    rusanov_coefficient: float = 0.0        # 0 = eq. 3 only
+    rusanov_hydrostatic: bool = True        # discount the hydrostatic density difference
+    gradient_correction: bool = True        # renormalised velocity gradient (shear rate)
+    alpha: float = 0.0
+    beta: float = 0.0
+    boundary: str = "morris"
+    wall_velocity: str = "extrapolated"
+    theta_max: float = 1.5
+    mk_strength: float = 0.0                # K of Monaghan–Kajtar [m^2/s^2]
+    mk_beta: float = 2.0                    # fluid / boundary particle spacing
+    cfl: float = 0.2
+    viscous_cfl: float = 0.125
+    force_cfl: float = 0.25
+    skin: float = 0.2                       # Verlet skin as a fraction of 2h
+    periodic_x: tuple[float, float] | None = None   # (x0, length)
+    periodic_y: tuple[float, float] | None = None
+    outflow_x: float = math.inf             # fluid beyond this is removed
+    leak_box: tuple[float, float, float] = (-math.inf, math.inf, -math.inf)  # xmin, xmax, ymin
+    density_band: float = 0.25
+
+
+@dataclass
+class StepInfo:
+    dt: float
+    dt_acoustic: float
+    dt_viscous: float
+    dt_force: float
+    vmax: float
+    eta_max: float
+
+
+class Engine:
+    """Weakly-compressible SPH for a Herschel–Bulkley fluid (see docs/equations.md)."""
+
+    def __init__(self, particles: ParticleArrays, options: EngineOptions):
+        o = options
+        self.o = o
+        p = particles
+        self.n = p.x.size
+        self.nf = int(p.n_fluid)
+        self.x = p.x.astype(np.float64).copy()
+        self.y = p.y.astype(np.float64).copy()
+        self.u = p.u.astype(np.float64).copy()
+        self.v = p.v.astype(np.float64).copy()
+        self.rho = p.rho.astype(np.float64).copy()
+        self.mass = p.mass.astype(np.float64).copy()
+        self.kind = np.full(self.n, cells.WALL, np.int8)
+        self.kind[: self.nf] = cells.FLUID
+        self.wnx = p.wall_nx.astype(np.float64).copy()
+        self.wny = p.wall_ny.astype(np.float64).copy()
+        self.woff = p.wall_off.astype(np.float64).copy()
+        self.momentum = MOMENTUM[o.momentum]
+        self.boundary = BOUNDARY[o.boundary]
+        self.wall_mode = WALL_VELOCITY[o.wall_velocity]
+        self.c = float(o.sound_speed)
+        self.gx, self.gy = (float(o.gravity[0]), float(o.gravity[1]))
+        self.per_x = o.periodic_x is not None
+        self.per_y = o.periodic_y is not None
+        self.x0, self.lx = o.periodic_x if self.per_x else (0.0, 1.0)
+        self.y0, self.ly = o.periodic_y if self.per_y else (0.0, 1.0)
+        self.rc = 2.0 * o.h * (1.0 + o.skin)
+        hydro = o.rho0 / self.c ** 2 if o.rusanov_hydrostatic else 0.0
+        self.hydro_x, self.hydro_y = hydro * self.gx, hydro * self.gy
+        n = self.n
+        self.ax = np.zeros(n)
+        self.ay = np.zeros(n)
+        self.drho = np.zeros(n)
+        self.eta = np.zeros(n)
+        self.txx = np.zeros(n)
+        self.txy = np.zeros(n)
+        self.tyy = np.zeros(n)
+        self.p_wall = np.zeros(n)
+        self.rho_wall = np.full(n, o.rho0)
+        self.xs = self.x.copy()
+        self.ys = self.y.copy()
+        self.us = self.u.copy()
+        self.vs = self.v.copy()
+        self.rhos = self.rho.copy()
+        self.xb = self.x.copy()
+        self.yb = self.y.copy()
+        self.time = 0.0
+        self.steps = 0
+        self.rebuilds = 0
+        self.removed = 0
+        self.status = "ok"
+        self.status_reason = ""
+        self._lists_valid = False
+        self._build_lists(self.x, self.y)
+        self._forces(self.x, self.y, self.u, self.v, self.rho)
+
+    # -- neighbour lists -------------------------------------------------------------------
+    def _axis(self, periodic, origin, length, coord, live):
+        """(min, cell size, cell count) of one axis of the cell grid."""
+        rc = self.rc
+        if periodic:
+            ncell = int(length // rc)
+            if ncell < 3:
+                raise ValueError("a periodic length must be at least 3 (2h + skin)")
+            return origin, length / ncell, ncell
+        lo = float(coord[live].min()) - 1e-9
+        return lo, rc, int((float(coord[live].max()) - lo) // rc) + 1
+
+    def _build_lists(self, x, y):
+        live = self.kind != cells.REMOVED
+        fluid = np.flatnonzero(self.kind[: self.nf] == cells.FLUID)
+        if self.boundary == rates.BOUNDARY_MORRIS:
+            walls = np.arange(self.nf, self.n)
+        else:
+            walls = np.empty(0, np.int64)
+        self.n_fluid_targets = fluid.size
+        self.targets = np.concatenate([fluid, walls]).astype(np.int64)
+        xmin, cellx, ncx = self._axis(self.per_x, self.x0, self.lx, x, live)
+        ymin, celly, ncy = self._axis(self.per_y, self.y0, self.ly, y, live)
+        self.start, self.nbr = cells.build_neighbour_lists(
+            self.targets, x, y, self.kind, xmin, ymin, cellx, celly, ncx, ncy,
+            self.per_x, self.per_y, self.lx, self.ly, self.rc)
+        self.fcache = np.zeros(self.nbr.size)
+        self.xb[:] = x
+        self.yb[:] = y
+        self.rebuilds += 1
+        self._lists_valid = True
+
+    # -- one force evaluation ---------------------------------------------------------------
+    def _forces(self, x, y, u, v, rho):
+        o = self.o
+        c2 = self.c * self.c
+        if self.boundary == rates.BOUNDARY_MORRIS:
+            boundary.wall_pressure_pass(self.n_fluid_targets, self.targets, self.start, self.nbr,
+                                        x, y, rho, self.kind, o.rho0, c2, self.gx, self.gy, o.h,
+                                        self.per_x, self.per_y, self.lx, self.ly,
+                                        self.p_wall, self.rho_wall)
+        rates.density_strain_pass(
+            self.n_fluid_targets, self.targets, self.start, self.nbr, x, y, u, v, rho, self.mass,
+            self.kind, self.wnx, self.wny, self.woff, self.rho_wall, o.h, self.c,
+            o.rusanov_coefficient, self.hydro_x, self.hydro_y, self.boundary, self.wall_mode,
+            o.theta_max, o.consistency,
+            o.flow_index, o.yield_stress, o.regularization, o.viscosity_cap, self.momentum,
+            o.gradient_correction, self.per_x, self.per_y, self.lx, self.ly, self.fcache, self.drho, self.eta,
+            self.txx, self.txy, self.tyy)
+        rates.momentum_pass(
+            self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
+            rho, self.mass, self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.p_wall,
+            self.eta, self.txx, self.txy, self.tyy, o.h, self.c, o.rho0, self.gx, self.gy,
+            o.alpha, o.beta, self.momentum, self.boundary, self.wall_mode, o.theta_max,
+            o.mk_strength / o.mk_beta, self.per_x, self.per_y, self.lx, self.ly,
+            self.ax, self.ay)
+
+    # -- time stepping ------------------------------------------------------------------------
+    def next_dt(self) -> StepInfo:
+        o = self.o
+        r = integrate.time_step(self.nf, self.kind, self.u, self.v, self.ax, self.ay, self.eta,
+                                o.h, self.c, o.rho0, o.cfl, o.viscous_cfl, o.force_cfl,
+                                1.0 / 3.0 if self.momentum == momentum.CLEARY else 1.0)
+        return StepInfo(*r)
+
+    def step(self, dt: float) -> bool:
+        """Advance by dt [s]. Returns False (and sets status) if the state went bad."""
+        o = self.o
+        nf = self.nf
+        integrate.predictor(nf, self.kind, self.x, self.y, self.u, self.v, self.rho, self.ax,
+                            self.ay, self.drho, dt, self.xs, self.ys, self.us, self.vs, self.rhos)
+        self._wrap(self.xs, self.ys)
+        half_skin = 0.5 * (self.rc - 2.0 * o.h)
+        if not self._lists_valid or integrate.max_displacement2(
+                nf, self.kind, self.xs, self.ys, self.xb, self.yb, self.per_x, self.per_y,
+                self.lx, self.ly) > half_skin * half_skin:
+            self._build_lists(self.xs, self.ys)
+        self._forces(self.xs, self.ys, self.us, self.vs, self.rhos)
+        integrate.corrector(nf, self.kind, self.xs, self.ys, self.u, self.v, self.rho, self.ax,
+                            self.ay, self.drho, dt, self.x, self.y)
+        self._wrap(self.x, self.y)
+        self.time += dt
+        self.steps += 1
+        xmin, xmax, ymin = o.leak_box
+        removed, code, idx = integrate.outflow_and_check(
+            nf, self.kind, self.x, self.y, self.u, self.v, self.rho, o.outflow_x, xmin, xmax,
+            ymin, o.rho0, o.density_band)
+        if removed:
+            self.removed += removed
+            self._lists_valid = False
+        if code != integrate.OK:
+            self.status = "unstable"
+            self.status_reason = (f"{STATUS_TEXT[code]} (fluid particle {idx} at t = "
+                                  f"{self.time:.6g} s, step {self.steps})")
+            return False
+        return True
+
+    def _wrap(self, x, y):
+        if self.per_x or self.per_y:
+            integrate.wrap_periodic(self.nf, self.kind, x, y, self.per_x, self.per_y,
+                                    self.x0, self.lx, self.y0, self.ly)
+
+    # -- read-outs ----------------------------------------------------------------------------
+    @property
+    def live(self) -> np.ndarray:
+        """Boolean mask of live fluid particles, shape (n_fluid,)."""
+        return self.kind[: self.nf] == cells.FLUID
+
+    def pressure(self) -> np.ndarray:
+        """Fluid pressure, eq. 7 [Pa], shape (n_fluid,)."""
+        return self.c ** 2 * (self.rho[: self.nf] - self.o.rho0)

@@ -1,0 +1,285 @@
+"""The run dataset (docs/architecture.md, "Run dataset"): build it, write it atomically, read it.
+
+One ``mudsph run`` gives one netCDF-4 file with the gauge records (depth history, arrival times),
+optional particle snapshots, and the provenance needed to reproduce the run (the resolved case
+TOML verbatim, its SHA-256, mudsph and Numba versions). CF-1.10 metadata: every variable carries
+``units`` and ``long_name`` (plus ``standard_name`` where CF has one).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numba
+import numpy as np
+import xarray as xr
+
+from mudflow_cli import __version__
+from mudflow_cli.errors import UserError
+from mudflow_cli.records import RunRecord, Snapshot
+
+__all__ = ["build_run_dataset", "write_netcdf_atomic", "open_mudsph_dataset", "PARTICLE_FIELDS"]
+
+CONVENTIONS = "CF-1.10"
+REFERENCES = (
+    "Pasculli, Minatti, Audisio & Sciarra, Insights on the application of some current SPH "
+    "approaches for the study of muddy debris flow; Laigle & Coussot (1997)"
+)
+
+# snapshot field -> (variable name, units, long_name)
+PARTICLE_FIELDS = {
+    "x": ("particle_x", "m", "fluid particle position along the bed from the gate"),
+    "y": ("particle_y", "m", "fluid particle position normal to the bed"),
+    "u": ("particle_u", "m/s", "fluid particle velocity along the bed"),
+    "v": ("particle_v", "m/s", "fluid particle velocity normal to the bed"),
+    "pressure": ("particle_pressure", "Pa", "fluid particle pressure (eq. 7)"),
+    "density": ("particle_density", "kg/m3", "fluid particle density"),
+    "viscosity": ("particle_viscosity", "Pa s", "fluid particle effective viscosity (eq. 2, capped)"),
+}
+
+_COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+_KEEP_ENCODING = ("dtype", "_FillValue", "scale_factor", "add_offset", "units", "calendar")
+
+
+def history_line(action: str) -> str:
+    """One CF history entry: ISO-8601 UTC time, 'mudsph <version>', what was done."""
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return f"{now} mudsph {__version__}: {action}"
+
+
+def _observation_fields(observations):
+    """(source, relative_sigma, {gauge: s}) from a mapping or an Observations-like object."""
+    if isinstance(observations, Mapping):
+        return (
+            str(observations["source"]),
+            float(observations["relative_sigma"]),
+            dict(observations["arrival_time"]),
+        )
+    return (
+        str(observations.source),
+        float(observations.relative_sigma),
+        dict(observations.arrival_time),
+    )
+
+
+def _snapshot_variables(snapshots: list[Snapshot]) -> dict:
+    """snapshot_time coordinate and particle_* (snapshot, particle) variables, NaN padded."""
+    nsnap = len(snapshots)
+    npart = max((np.asarray(s.x).shape[0] for s in snapshots), default=0)
+    out = {}
+    for field, (name, units, long_name) in PARTICLE_FIELDS.items():
+        data = np.full((nsnap, npart), np.nan)
+        for i, snap in enumerate(snapshots):
+            values = np.asarray(getattr(snap, field), dtype=np.float64).reshape(-1)
+            data[i, : values.shape[0]] = values
+        var = xr.Variable(("snapshot", "particle"), data, {"units": units, "long_name": long_name})
+        var.encoding.update(_COMPRESSION)
+        out[name] = var
+    return out
+
+
+def build_run_dataset(
+    record: RunRecord,
+    case_toml: str,
+    case_sha256: str,
+    case_name: str,
+    observations=None,
+) -> xr.Dataset:
+    """The run dataset of docs/architecture.md from a RunRecord (SI units throughout).
+
+    observations: None or {"source": str, "relative_sigma": float, "arrival_time": {gauge: s}}
+    (an object with those attributes also works). Gauges it does not name get NaN in
+    ``observed_arrival_time``; a name that is not a gauge is a UserError.
+    """
+    names = [str(n) for n in record.gauge_names]
+    ngauge = len(names)
+    gauge_x = np.asarray(record.gauge_x, dtype=np.float64).reshape(-1)
+    times = np.asarray(record.times, dtype=np.float64).reshape(-1)
+    depths = np.asarray(record.depths, dtype=np.float64)
+    arrival = np.asarray(record.arrival_time, dtype=np.float64).reshape(-1)
+    if depths.size == 0:
+        depths = depths.reshape(times.shape[0], ngauge)
+    if gauge_x.shape != (ngauge,) or arrival.shape != (ngauge,):
+        raise ValueError(
+            f"RunRecord: {ngauge} gauge names, gauge_x {gauge_x.shape}, arrival_time {arrival.shape}"
+        )
+    if depths.shape != (times.shape[0], ngauge):
+        raise ValueError(f"RunRecord: depths {depths.shape}, expected {(times.shape[0], ngauge)}")
+
+    coords = {
+        "gauge": xr.Variable(
+            ("gauge",),
+            np.array(names, dtype=object),
+            {"long_name": "gauge name", "units": "1", "cf_role": "timeseries_id"},
+        ),
+        "time": xr.Variable(
+            ("time",),
+            times,
+            {"units": "s", "long_name": "gauge sampling time since the gate opened", "standard_name": "time"},
+        ),
+    }
+    coords["time"].encoding["_FillValue"] = None  # CF: no missing values in coordinates
+    data_vars = {
+        "gauge_x": xr.Variable(
+            ("gauge",), gauge_x, {"units": "m", "long_name": "gauge position along the bed from the gate"}
+        ),
+        "arrival_time": xr.Variable(
+            ("gauge",),
+            arrival,
+            {
+                "units": "s",
+                "long_name": "front arrival time at the gauge (first sampled depth >= threshold)",
+                "comment": "NaN: the front never reached the gauge",
+            },
+        ),
+        "depth": xr.Variable(
+            ("time", "gauge"),
+            depths,
+            {"units": "m", "long_name": "free-surface depth normal to the bed at the gauge"},
+        ),
+    }
+    data_vars["depth"].encoding.update(_COMPRESSION)
+
+    attrs = {
+        "Conventions": CONVENTIONS,
+        "title": f"mudsph run {case_name}",
+        "history": history_line(f"mudsph run {case_name}"),
+        "source": f"mudsph {__version__}: weakly compressible SPH, Numba {numba.__version__}",
+        "references": REFERENCES,
+        "mudsph_kind": "run",
+        "case_name": str(case_name),
+        "case_toml": str(case_toml),
+        "case_sha256": str(case_sha256),
+        "mudsph_version": __version__,
+        "numba_version": numba.__version__,
+        "status": str(record.status),
+        "status_reason": str(record.status_reason),
+        "fluid_particles": int(record.fluid_particles),
+        "wall_particles": int(record.wall_particles),
+        "outflow_particles": int(record.outflow_particles),
+        "steps": int(record.steps),
+        "simulated_time_s": float(record.simulated_time),
+        "wall_time_s": float(record.wall_time),
+        "dp_m": float(record.dp),
+        "smoothing_length_m": float(record.smoothing_length),
+        "sound_speed_m_s": float(record.sound_speed),
+        "dt_min_s": float(record.dt_min),
+        "dt_max_s": float(record.dt_max),
+        "threshold_m": float(record.threshold),
+    }
+
+    if observations is not None:
+        source, sigma, obs_arrival = _observation_fields(observations)
+        unknown = [k for k in obs_arrival if k not in names]
+        if unknown:
+            raise UserError(
+                [
+                    f"{case_name}: observations.arrival_time.{k}: expected a gauge name "
+                    f"({', '.join(names)}), got {k!r}"
+                    for k in unknown
+                ]
+            )
+        observed = np.array([float(obs_arrival.get(n, np.nan)) for n in names], dtype=np.float64)
+        data_vars["observed_arrival_time"] = xr.Variable(
+            ("gauge",),
+            observed,
+            {
+                "units": "s",
+                "long_name": "observed mean front arrival time at the gauge",
+                "source": source,
+                "comment": "NaN: no observation for this gauge",
+            },
+        )
+        attrs["observations_source"] = source
+        attrs["observations_relative_sigma"] = sigma
+
+    snapshots = list(record.snapshots)
+    if snapshots:
+        coords["snapshot_time"] = xr.Variable(
+            ("snapshot",),
+            np.array([float(s.time) for s in snapshots], dtype=np.float64),
+            {"units": "s", "long_name": "particle snapshot time since the gate opened", "standard_name": "time"},
+        )
+        coords["snapshot_time"].encoding["_FillValue"] = None
+        data_vars.update(_snapshot_variables(snapshots))
+
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def _default_encoding(ds: xr.Dataset) -> dict:
+    """zlib compression for large numeric variables that do not already ask for it."""
+    encoding = {}
+    for name, var in ds.variables.items():
+        if var.dtype.kind not in "fiub" or var.size == 0:
+            continue
+        if var.ndim < 2 and var.size < 4096:
+            continue
+        if var.encoding.get("zlib") or var.encoding.get("compression"):
+            continue
+        kept = {k: v for k, v in var.encoding.items() if k in _KEEP_ENCODING}
+        encoding[name] = {**kept, **_COMPRESSION}
+    return encoding
+
+
+def _write_file(ds: xr.Dataset, path: Path) -> None:
+    """Write ds to path as netCDF-4 (the step that the atomic writer protects)."""
+    ds.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=_default_encoding(ds))
+
+
+def _fsync_path(path: Path, directory: bool = False) -> None:
+    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0)
+    fd = os.open(path, flags)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_netcdf_atomic(ds: xr.Dataset, path) -> Path:
+    """Write ds to path atomically: temp file ``.<name>.tmp-<pid>`` beside it, fsync, os.replace.
+
+    A reader (or a resuming campaign) sees either the old file or the complete new one, never a
+    partial file. On any exception the temp file is removed and the exception re-raised.
+    Parent directories are created. Returns the final path.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    try:
+        if tmp.exists():
+            tmp.unlink()
+        _write_file(ds, tmp)
+        _fsync_path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    try:
+        _fsync_path(path.parent, directory=True)
+    except OSError:  # some filesystems cannot fsync a directory; the rename is done anyway
+        pass
+    return path
+
+
+def open_mudsph_dataset(path) -> xr.Dataset:
+    """Read a mudsph dataset (run, campaign or scored) fully into memory; the file is closed.
+
+    Raises UserError "PATH: no such file", "PATH: not a netCDF file" or
+    "PATH: not a mudsph dataset (no mudsph_kind attribute)".
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such file")
+    try:
+        ds = xr.load_dataset(path, engine="netcdf4")
+    except Exception:
+        raise UserError(f"{path}: not a netCDF file") from None
+    if "mudsph_kind" not in ds.attrs:
+        raise UserError(f"{path}: not a mudsph dataset (no mudsph_kind attribute)")
+    return ds

@@ -1,0 +1,188 @@
+"""The paper's figures: each writes a PNG and draws exactly the expected artists."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.collections import PathCollection
+from matplotlib.image import AxesImage
+
+from mudflow_cli import plots, scoring
+from mudflow_cli.errors import UserError
+
+_spec = importlib.util.spec_from_file_location("_scoring_builders", Path(__file__).with_name("test_scoring.py"))
+builders = importlib.util.module_from_spec(_spec)
+sys.modules.setdefault("_scoring_builders", builders)
+_spec.loader.exec_module(builders)
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def is_png(path: Path) -> bool:
+    return path.is_file() and path.read_bytes()[:8] == PNG
+
+
+def scored_campaign(drop=None):
+    arrival = np.array([[1.0, 2.1, 3.3]] * 9) * np.linspace(0.8, 1.2, 9)[:, None]
+    arrival[4, 2] = np.nan
+    arrival[7, 1] = np.nan
+    ds = builders.make_campaign(arrival=arrival)
+    if drop is not None:
+        ds = ds.isel(run=[i for i in range(9) if i != drop])
+    return scoring.score_dataset(ds, builders.obs({"G1": 1.0, "G2": 2.1, "G3": 3.3}))
+
+
+def test_arrival_times(tmp_path):
+    ds = scored_campaign()
+    o = builders.obs({"G1": 1.0, "G3": 3.3}, sigma=0.1)
+    fig = plots.plot_arrival_times(ds, o, tmp_path / "a.png")
+    assert is_png(tmp_path / "a.png")
+    ax = fig.axes[0]
+    runs = [line for line in ax.get_lines() if line.get_gid() == "run"]
+    assert len(runs) == 9
+    arrival = ds["arrival_time"].values
+    for i, line in enumerate(runs):
+        ok = np.isfinite(arrival[i])
+        np.testing.assert_array_equal(line.get_xdata(), np.array(builders.GAUGE_X)[ok])
+        np.testing.assert_array_equal(line.get_ydata(), arrival[i][ok])
+    assert sum(len(line.get_xdata()) for line in runs) == 27 - 2
+    # observed means with +-sigma bars at the two observed gauges
+    obs_line = [c for c in ax.containers if c.get_label().startswith("observed")][0]
+    mean_line, caps, bars = obs_line.lines
+    np.testing.assert_array_equal(mean_line.get_ydata(), [1.0, 3.3])
+    segs = bars[0].get_segments()
+    np.testing.assert_allclose([s[:, 1] for s in segs], [[0.9, 1.1], [3.3 * 0.9, 3.3 * 1.1]], rtol=1e-12)
+    assert ax.get_xlabel().endswith("[m]") and ax.get_ylabel().endswith("[s]") and ax.get_title()
+    assert ax.get_legend() is not None
+
+
+def test_arrival_times_without_observations(tmp_path):
+    fig = plots.plot_arrival_times(builders.make_run(), None, tmp_path / "a.png")
+    assert is_png(tmp_path / "a.png")
+    assert len(fig.axes[0].containers) == 0
+    assert len([line for line in fig.axes[0].get_lines() if line.get_gid() == "run"]) == 1
+
+
+def test_performance_bars(tmp_path):
+    scored = scored_campaign()
+    fig = plots.plot_performance_bars(scored, tmp_path / "b.png")
+    assert is_png(tmp_path / "b.png")
+    ax = fig.axes[0]
+    containers = ax.containers
+    assert [c.get_label() for c in containers] == ["G1", "G2", "G3"]
+    assert sum(len(c.patches) for c in containers) == 9 * 3
+    for j, c in enumerate(containers):
+        heights = [p.get_height() for p in c.patches]
+        np.testing.assert_allclose(heights, scored["performance_index"].values[:, j], rtol=1e-12)
+    assert sum(t.get_text() == "n.r." for t in ax.texts) == 2
+    assert [t.get_text() for t in ax.get_xticklabels()] == [scoring.run_label(scored, i) for i in range(9)]
+    assert "I_{N,k}" in ax.get_ylabel() and ax.get_legend() is not None
+
+
+def test_performance_bars_skip_unobserved_gauges(tmp_path):
+    ds = builders.make_run(arrival=(1.0, 2.0, 3.0))
+    scored = scoring.score_dataset(ds, builders.obs({"G2": 2.2}))
+    fig = plots.plot_performance_bars(scored, tmp_path / "b.png")
+    (c,) = fig.axes[0].containers
+    assert c.get_label() == "G2" and len(c.patches) == 1
+    assert c.patches[0].get_height() == pytest.approx(builders.eq11(2.0, 2.2))
+    with pytest.raises(UserError):
+        plots.plot_performance_bars(ds, tmp_path / "c.png")
+
+
+def test_index_heatmap(tmp_path):
+    scored = scored_campaign(drop=2)  # one grid point without a run: a blank cell
+    fig = plots.plot_index_heatmap(scored, tmp_path / "c.png")
+    assert is_png(tmp_path / "c.png")
+    ax = fig.axes[0]
+    (image,) = [a for a in ax.get_children() if isinstance(a, AxesImage)]
+    grid = image.get_array()
+    assert grid.shape == (3, 3)  # consistency (rows) x yield_stress (columns)
+    cells = [t for t in ax.texts if t.get_gid() == "cell"]
+    assert len(cells) == 8
+    assert math.isnan(float(np.ma.filled(grid, np.nan)[2, 0]))  # run 2: tau_c = 13.3, K = 4.55
+    for i in range(scored.sizes["run"]):
+        ia = builders.TAU.index(float(scored["yield_stress"].values[i]))
+        ib = builders.K.index(float(scored["consistency"].values[i]))
+        mean = float(scored["performance_index_mean"].values[i])
+        assert float(grid[ib, ia]) == pytest.approx(mean, rel=1e-12)
+        (text,) = [t for t in cells if t.get_position() == (ia, ib)]
+        assert text.get_text() == f"{mean:.2f}"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["13.3", "19", "24.7"]
+    assert ax.get_xlabel() == "yield stress [Pa]" and ax.get_ylabel() == "consistency [Pa s^n]"
+    assert any(a.get_label() == "<colorbar>" for a in fig.axes)
+
+
+def test_index_heatmap_per_variant(tmp_path):
+    ds = builders.make_campaign(variants=["a"] * 9).isel(run=slice(0, 4))
+    ds = ds.assign_coords(variant=("run", ["a", "a", "b", "b"]))
+    scored = scoring.score_dataset(ds, builders.obs({"G1": 1.0}))
+    fig = plots.plot_index_heatmap(scored, tmp_path / "v.png")
+    panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    assert len(panels) == 2
+    assert sum(t.get_gid() == "cell" for a in panels for t in a.texts) == 4
+
+
+def test_heatmap_needs_two_swept_coordinates(tmp_path):
+    scored = scored_campaign().drop_vars("consistency")
+    assert plots.heatmap_axes(scored) is None
+    with pytest.raises(UserError):
+        plots.plot_index_heatmap(scored, tmp_path / "x.png")
+
+
+def test_pressure_snapshot(tmp_path):
+    ds = builders.make_run(snapshots=True)
+    fig = plots.plot_pressure_snapshot(ds, 0.29, tmp_path / "p.png", levels=7)
+    assert is_png(tmp_path / "p.png")
+    ax = fig.axes[0]
+    (points,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert points.get_offsets().shape == (120 - 5, 2)  # nearest snapshot t = 0.3 s, 5 removed
+    np.testing.assert_allclose(points.get_array(), ds["particle_pressure"].values[2, 5:], rtol=1e-12)
+    assert "0.300" in ax.get_title()
+    cs = fig.mudsph_contours
+    assert len(cs.levels) == 7
+    p = ds["particle_pressure"].values[2, 5:]
+    assert cs.levels.min() > p.min() and cs.levels.max() < p.max()
+    assert any("pressure [Pa]" == a.get_ylabel() for a in fig.axes)
+    # nearest to 0.12 s is the first snapshot, with all 120 particles
+    fig = plots.plot_pressure_snapshot(ds, 0.12, tmp_path / "q.png")
+    (points,) = [c for c in fig.axes[0].collections if isinstance(c, PathCollection)]
+    assert points.get_offsets().shape == (120, 2) and "0.100" in fig.axes[0].get_title()
+    assert len(fig.mudsph_contours.levels) == plots.PRESSURE_LEVELS
+
+
+def test_pressure_snapshot_needs_particles(tmp_path):
+    with pytest.raises(UserError, match="snapshot"):
+        plots.plot_pressure_snapshot(builders.make_run(), None, tmp_path / "p.png")
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_write_all(tmp_path):
+    files = plots.write_all(scored_campaign(), tmp_path / "camp")
+    assert [f.name for f in files] == ["arrival_times.png", "performance_index.png", "performance_heatmap.png"]
+    assert all(is_png(f) for f in files)
+    run = builders.make_run(snapshots=True)
+    files = plots.write_all(run, tmp_path / "run")
+    assert [f.name for f in files] == ["arrival_times.png", "pressure_snapshot.png"]
+    # a reference-scored dataset recovers mu_k from its reference run for Fig. 2
+    ds = builders.make_campaign()
+    scored = scoring.score_dataset(ds, scoring.observations_from_reference(ds, "3"))
+    assert scoring.scored_mu(scored) == {g: float(v) for g, v in zip(builders.GAUGES, ds["arrival_time"].values[3])}
+
+
+def test_plot_command(tmp_path, capsys):
+    pytest.importorskip("mudflow_cli.io.netcdf")
+    from mudflow_cli.commands.plot import plot
+
+    src = tmp_path / "run.nc"
+    builders.make_run(snapshots=True, observed=[1.0, 2.0, 3.0]).to_netcdf(src)
+    plot(src, output=tmp_path / "figs", time=0.2)
+    out = capsys.readouterr().out
+    names = sorted(p.name for p in (tmp_path / "figs").iterdir())
+    assert names == ["arrival_times.png", "performance_index.png", "pressure_snapshot.png"]
+    assert out.count("wrote ") == 3
