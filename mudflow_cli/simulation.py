@@ -32,9 +32,11 @@ def engine_options(case, flume) -> EngineOptions:
         yield_stress=m.yield_stress, regularization=m.regularization,
         viscosity_cap=m.viscosity_cap(), momentum=num.momentum,
         rusanov_coefficient=num.rusanov_coefficient if num.density_diffusion == "rusanov" else 0.0,
+        rusanov_hydrostatic=num.rusanov_hydrostatic, gradient_correction=num.gradient_correction,
         alpha=num.artificial_viscosity.alpha, beta=num.artificial_viscosity.beta,
         boundary=num.boundary, wall_velocity=num.wall_velocity, theta_max=num.theta_max,
-        mk_strength=case.geometry.gravity * flume.dam_height, mk_beta=MK_BETA,
+        mk_strength=num.monaghan_strength * case.geometry.gravity * flume.dam_height,
+        mk_beta=MK_BETA,
         cfl=num.cfl, viscous_cfl=num.viscous_cfl, force_cfl=num.force_cfl,
         outflow_x=flume.outflow_x, leak_box=flume.leak_box, density_band=num.density_band)
 

@@ -88,3 +88,33 @@ def tank(width_cells, fluid_height_cells, dp, layers, rho0, c, g, wall_height_ce
                            wall_ny=np.concatenate([np.zeros(nf), ny]),
                            wall_off=np.concatenate([np.zeros(nf), off]))
     return parts, W, H
+
+
+def hb_regularised_profile(s, H, rho, F, K, n, tau_c, B, eta_cap, samples=4001):
+    """Exact steady profile of the *implemented* model (eq. 2, capped) in a channel of half-width
+    H: solve min(eta(g), cap) g = rho F (H - s) for the shear rate g at distance s from the wall
+    (monotone in g: bisection), then integrate du/ds = g from the wall."""
+    from mudflow_cli.engine.rheology import hb_viscosity
+    grid = np.linspace(0.0, H, samples)
+    rates = np.empty(samples)
+    for k, sk in enumerate(grid):
+        tau = rho * F * (H - sk)
+        lo, hi = 0.0, 1.0
+        while hb_viscosity(hi, K, n, tau_c, B, eta_cap) * hi < tau:
+            hi *= 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if hb_viscosity(mid, K, n, tau_c, B, eta_cap) * mid < tau:
+                lo = mid
+            else:
+                hi = mid
+        rates[k] = 0.5 * (lo + hi)
+    u = np.concatenate([[0.0], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(grid))])
+    return np.interp(s, grid, u)
+
+
+def hb_ideal_profile(s, H, rho, F, K, n, tau_c):
+    """Herschel–Bulkley (no regularisation) plane Poiseuille, distance s from the wall."""
+    y0 = tau_c / (rho * F)
+    a = n / (n + 1) * (rho * F / K) ** (1 / n)
+    return a * ((H - y0) ** ((n + 1) / n) - np.maximum(H - s - y0, 0.0) ** ((n + 1) / n))

@@ -230,12 +230,15 @@ def test_an_override_that_breaks_the_case_names_file_variant_or_grid_key_and_cas
     head = '[campaign]\nname = "x"\nbase = "cases/base.toml"\n'
     lines = _errors(tmp_path, head + '[grid]\n"numerics.momentum" = ["morris", "bogus"]\n')
     assert len(lines) == 1
-    assert lines[0].startswith(f"{src}: grid numerics.momentum='bogus': numerics.momentum: expected one of")
+    assert lines[0].startswith(f'{src}: grid numerics.momentum="bogus": numerics.momentum: expected one of')
     assert lines[0].endswith('got "bogus"')
     lines = _errors(tmp_path, head + '[[variant]]\nname = "v1"\n"numerics.dpp" = 0.01\n')
     assert len(lines) == 1
     assert lines[0].startswith(f"{src}: variant 'v1': numerics.dpp: unknown key")
-    lines = _errors(tmp_path, head + '[[variant]]\nname = "v1"\n"material.density" = -1.0\n')
+    # a bad variant is reported once, not once per grid point
+    lines = _errors(tmp_path, head + '[grid]\n"numerics.mach" = [0.1, 0.2, 0.3]\n'
+                                     '[[variant]]\nname = "v1"\n"material.density" = -1.0\n'
+                                     '[[variant]]\nname = "v2"\n')
     assert lines == [f"{src}: variant 'v1': material.density: expected a number > 0, got -1.0"]
     # a combination that only fails together: the line names the variant and the grid point
     lines = _errors(tmp_path, head + '[grid]\n"gauge_settings.threshold" = [0.005, 0.1]\n'
@@ -689,8 +692,8 @@ def test_real_dask_backend_matches_loky(tmp_path, uninterrupted, monkeypatch):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         code = run_sweep(path, output=out, backend="dask", scheduler=cluster.scheduler_address)
-    assert code == 0
     ds = xr.load_dataset(out)
+    assert code == 0, list(ds["status_reason"].values)
     assert list(ds["run_id"].values) == list(reference["run_id"].values)
     np.testing.assert_array_equal(ds["arrival_time"].values, reference["arrival_time"].values)
     assert np.isfinite(ds["arrival_time"].values).any()

@@ -45,6 +45,7 @@ def full() -> dict:
         smoothing_ratio=1.3, mach=0.06, momentum="cleary", density_diffusion="none", rusanov_coefficient=0.5,
         artificial_viscosity={"alpha": 0.1, "beta": 0.2}, boundary="monaghan", wall_velocity="zero",
         theta_max=2.0, cfl=0.25, viscous_cfl=0.1, force_cfl=0.2, wall_layers=4, density_band=0.1,
+        rusanov_hydrostatic=False, gradient_correction=False, monaghan_strength=2.0,
     )
     raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2}
     raw["output"] = {"snapshot_interval": 0.1, "vtu": True}
@@ -78,6 +79,7 @@ def test_defaults_are_filled_in():
     assert (n.artificial_viscosity.alpha, n.artificial_viscosity.beta) == (0.0, 0.0)
     assert (n.boundary, n.wall_velocity, n.theta_max) == ("morris", "extrapolated", 1.5)
     assert (n.cfl, n.viscous_cfl, n.force_cfl, n.wall_layers, n.density_band) == (0.2, 0.125, 0.25, 0, 0.25)
+    assert (n.rusanov_hydrostatic, n.gradient_correction, n.monaghan_strength) == (True, True, 0.5)
     assert (c.run.end_time, c.run.stop_after_last_arrival, c.run.threads) == (8.0, 0.5, 0)
     assert (c.output.snapshot_interval, c.output.vtu) == (0.0, False)
     assert c.observations is None

@@ -6,7 +6,10 @@ Exit codes: 0 all runs ok; 1 some run unstable or failed (the merged file is sti
 
 from __future__ import annotations
 
+import contextlib
 import shlex
+import signal
+import threading
 import time
 from datetime import timedelta
 from pathlib import Path
@@ -53,7 +56,7 @@ def sweep(
     cfg = load_campaign(campaign, set_ or [])
     out = output if output is not None else Path.cwd() / f"{cfg.name}.nc"
     rdir = runs_dir if runs_dir is not None else camp.default_runs_dir(cfg, output)
-    err = Console(stderr=True, quiet=quiet, markup=False, highlight=False)
+    err = Console(stderr=True, quiet=quiet, markup=False, highlight=False, soft_wrap=True)
 
     if dry_run:
         _print_plan(cfg, rdir)
@@ -64,7 +67,7 @@ def sweep(
               f"{len(todo)} to run ({backend}) in {rdir}")
     t0 = time.perf_counter()
     try:
-        with _SweepProgress(err, cfg.name, len(todo)) as progress:
+        with _SweepProgress(err, cfg.name, len(todo)) as progress, _term_as_interrupt():
             for outcome in camp.run_many(todo, rdir, workers=workers or cfg.spec.campaign.workers,
                                          backend=backend, scheduler=scheduler):
                 progress.advance(outcome.status == "ok")
@@ -72,7 +75,7 @@ def sweep(
                     err.print(f"{outcome.run_id}: {outcome.status}: {outcome.reason}", style="yellow")
     except KeyboardInterrupt:
         done = sum(camp.run_state(rdir, r) == "done" for r in cfg.runs)
-        Console(stderr=True, markup=False).print(f"interrupted: {done}/{len(cfg.runs)} runs finished in {rdir}; "
+        Console(stderr=True, markup=False, soft_wrap=True).print(f"interrupted: {done}/{len(cfg.runs)} runs finished in {rdir}; "
                                    "run the same command again to finish the rest")
         raise typer.Exit(130) from None
 
@@ -89,7 +92,7 @@ def sweep(
     err.print(f"{cfg.name}: {counts.get('ok', 0)} ok, {bad} not ok, "
               f"{time.perf_counter() - t0:.1f} s -> {out}")
     if bad:                                   # listed even with --quiet: these are problems
-        problems = Console(stderr=True, markup=False, highlight=False)
+        problems = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)
         for rid, status, reason in zip(ds["run_id"].values, ds["status"].values,
                                        ds["status_reason"].values):
             if status != "ok":
@@ -97,16 +100,40 @@ def sweep(
         raise typer.Exit(1)
 
 
+@contextlib.contextmanager
+def _term_as_interrupt():
+    """SIGTERM (kill, a batch system's time limit) stops the sweep like Ctrl-C: joblib then
+    shuts the workers down instead of leaving them orphaned."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _print_plan(cfg, rdir: Path) -> None:
     """--dry-run: one row per run, on stdout."""
     from mudflow_cli import campaign as camp
 
+    from mudflow_cli.config.loading import show_value
+
+    overrides = {v.name: ", ".join(f"{k} = {show_value(x)}" for k, x in v.overrides.items())
+                 for v in cfg.spec.variant}
     table = Table(title=f"{cfg.name}: {len(cfg.runs)} runs in {rdir}", box=None)
-    for col in ("run_id", "state", "variant", *cfg.coordinate_names.values()):
+    columns = ["run_id", "state", "variant", *cfg.coordinate_names.values()]
+    for col in columns + (["variant overrides"] if overrides else []):
         table.add_column(col)
     for run in cfg.runs:
-        table.add_row(run.run_id, camp.run_state(rdir, run), run.variant,
-                      *(repr(run.params[k]) for k in cfg.coordinate_names))
+        cells = [run.run_id, camp.run_state(rdir, run), run.variant,
+                 *(show_value(run.params[k]) for k in cfg.coordinate_names)]
+        table.add_row(*cells, *([overrides[run.variant]] if overrides else []))
     Console(width=200, markup=False, highlight=False).print(table)
 
 

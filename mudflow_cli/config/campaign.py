@@ -14,7 +14,6 @@ variant / grid key and the case error. No simulation, no I/O beyond reading the 
 
 from __future__ import annotations
 
-import copy
 import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from mudflow_cli.config.loading import (
     format_validation_error,
     raise_checks,
     read_toml,
+    show_value,
 )
 from mudflow_cli.config.observations import Observations
 from mudflow_cli.errors import UserError
@@ -159,15 +159,6 @@ def _split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
     return own, case
 
 
-def _rewrap(err: UserError, context: str) -> list[str]:
-    """Lines of a case error raised under source ``context`` (already prefixed), kept as is."""
-    return [line if line.startswith(context) else f"{context}: {line}" for line in err.lines]
-
-
-def _validate(raw: dict, source: str, overridden: list[str] = ()) -> CaseConfig:
-    return validate_case(raw, source, overridden)
-
-
 def load_campaign(path: str | Path, overrides: list[str] | None = None) -> CampaignConfig:
     """Read, validate and expand a campaign file.
 
@@ -197,11 +188,10 @@ def load_campaign(path: str | Path, overrides: list[str] | None = None) -> Campa
     if case_overrides:
         base_raw = apply_overrides(base_raw, case_overrides, src)
     set_keys = [o.partition("=")[0].strip() for o in case_overrides]
-    _validate(base_raw, str(base_path), set_keys)     # the base itself must be a valid case
+    validate_case(base_raw, str(base_path), set_keys)   # the base itself must be a valid case
     if spec.observations is not None:
-        base_raw = copy.deepcopy(base_raw)
-        base_raw["observations"] = spec.observations.model_dump()
-        _validate(base_raw, src)                      # errors read "campaign.toml: observations.x"
+        base_raw = {**base_raw, "observations": spec.observations.model_dump()}
+        validate_case(base_raw, src)                    # errors read "campaign.toml: observations.x"
 
     campaign = CampaignConfig(spec=spec, path=path, base_path=base_path, toml_text=text,
                               overrides=overrides)
@@ -213,49 +203,40 @@ def expand_runs(spec: CampaignFile, base_raw: dict, source: str) -> list[RunSpec
     """Variants (outer, file order) x grid points (inner, Cartesian product in key order).
 
     Each run is the base case with the variant's overrides, then the grid point's, applied
-    and validated. Overrides that break the case raise UserError lines
-    ``FILE: variant 'NAME' / grid KEY=VALUE: <case error>``; a variant may not set a key the
-    grid sweeps, and two runs may not give the same case (same hash).
+    and validated. Every variant and every grid value is first checked on its own, so an
+    error names exactly the override at fault: ``FILE: variant 'NAME': <case error>``,
+    ``FILE: grid KEY=VALUE: <case error>``; then every combination
+    (``FILE: variant 'NAME' x grid K=V, ...: <case error>``). A variant may not set a key
+    the grid sweeps, and two runs may not give the same case (same hash).
     """
     errors: list[str] = []
-    grid_keys = list(spec.grid)
     for variant in spec.variant:
         for key in variant.overrides:
             if key in spec.grid:
                 errors.append(f"{source}: variant '{variant.name}': {key}: expected a key "
                               f"the grid does not sweep, got it in both [grid] and the variant")
-    # each grid value on its own first: an error then names exactly one key and value
-    for key, values in spec.grid.items():
-        for value in values:
-            ctx = f"{source}: grid {key}={value!r}"
-            try:
-                _validate(apply_overrides(copy.deepcopy(base_raw), {key: value}, ctx), ctx)
-            except UserError as err:
-                errors.extend(_rewrap(err, ctx))
+    singles = [(_label(v.name, {}), v.overrides) for v in spec.variant]
+    singles += [(_label("", {k: x}), {k: x}) for k, values in spec.grid.items() for x in values]
+    for label, overrides in singles:
+        try:
+            _build_case(base_raw, f"{source}: {label}", overrides)
+        except UserError as err:
+            errors += err.lines
     if errors:
         raise UserError(list(dict.fromkeys(errors)))
 
-    variants = spec.variant or [None]
-    points = list(itertools.product(*(spec.grid[k] for k in grid_keys)))
+    grid_keys = list(spec.grid)
+    points = [dict(zip(grid_keys, p)) for p in itertools.product(*spec.grid.values())]
     runs: list[RunSpec] = []
-    for variant in variants:
-        vname = variant.name if variant is not None else ""
-        vover = variant.overrides if variant is not None else {}
-        for point in points:
-            params = dict(zip(grid_keys, point))
-            label = " x ".join(filter(None, [
-                f"variant '{vname}'" if vname else "",
-                ("grid " + ", ".join(f"{k}={v!r}" for k, v in params.items())) if params else "",
-            ])) or "base case"
-            ctx = f"{source}: {label}"
+    for variant in spec.variant or [None]:
+        name, overrides = (variant.name, variant.overrides) if variant else ("", {})
+        for params in points:
             try:
-                raw = apply_overrides(copy.deepcopy(base_raw), vover, ctx) if vover else base_raw
-                raw = apply_overrides(copy.deepcopy(raw), params, ctx) if params else raw
-                case = _validate(copy.deepcopy(raw), ctx)
+                case = _build_case(base_raw, f"{source}: {_label(name, params)}", overrides, params)
             except UserError as err:
-                errors.extend(_rewrap(err, ctx))
+                errors += err.lines
                 continue
-            runs.append(RunSpec(index=len(runs), variant=vname, params=params, case=case,
+            runs.append(RunSpec(index=len(runs), variant=name, params=params, case=case,
                                 sha256=case_sha256(case)))
     if errors:
         raise UserError(list(dict.fromkeys(errors)))
@@ -264,14 +245,26 @@ def expand_runs(spec: CampaignFile, base_raw: dict, source: str) -> list[RunSpec
     for run in runs:
         other = seen.setdefault(run.sha256, run)
         if other is not run:
-            errors.append(f"{source}: {_describe(run)}: expected a case different from "
-                          f"every other run, got the same case as {_describe(other)}")
+            errors.append(f"{source}: {_label(run.variant, run.params)}: expected a case "
+                          f"different from every other run, got the same case as "
+                          f"{_label(other.variant, other.params)}")
     if errors:
         raise UserError(errors)
     return runs
 
 
-def _describe(run: RunSpec) -> str:
-    parts = ([f"variant '{run.variant}'"] if run.variant else []) + \
-            [f"{k}={v!r}" for k, v in run.params.items()]
-    return " ".join(parts) or "base"
+def _build_case(base_raw: dict, ctx: str, *overrides: dict[str, Any]) -> CaseConfig:
+    """The base case with each mapping of dotted-key overrides applied in turn, validated;
+    UserError lines are prefixed by ``ctx``."""
+    raw = base_raw
+    for mapping in overrides:
+        raw = apply_overrides(raw, mapping, ctx)
+    return validate_case(raw, ctx)
+
+
+def _label(variant: str, params: dict[str, Scalar]) -> str:
+    """``variant 'sim09' x grid material.yield_stress=13.3, ...`` (what a run is made of)."""
+    parts = [f"variant '{variant}'"] if variant else []
+    if params:
+        parts.append("grid " + ", ".join(f"{k}={show_value(v)}" for k, v in params.items()))
+    return " x ".join(parts) or "base case"

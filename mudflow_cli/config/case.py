@@ -137,10 +137,16 @@ class NumericsSection(TomlModel):
     momentum: Literal["stress", "cleary", "morris"] = "morris"
     density_diffusion: Literal["none", "rusanov"] = "rusanov"
     rusanov_coefficient: float = Field(1.0, ge=0, description="multiplies the diffusive term of eq. 9")
+    rusanov_hydrostatic: bool = Field(
+        True, description="eq. 9 acts on the non-hydrostatic density only (false: as printed)")
+    gradient_correction: bool = Field(
+        True, description="renormalised velocity gradient for the shear rate of eq. 2")
     artificial_viscosity: ArtificialViscosity = Field(default_factory=ArtificialViscosity)
     boundary: Literal["morris", "monaghan"] = "morris"
-    wall_velocity: Literal["extrapolated", "zero"] = "extrapolated"
+    wall_velocity: Literal["extrapolated", "zero", "morris1997", "adami"] = "extrapolated"
     theta_max: float = Field(1.5, ge=1, description="theta_max of eq. 10")
+    monaghan_strength: float = Field(
+        0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
     viscous_cfl: float = Field(0.125, gt=0, le=1, description="dt <= viscous_cfl rho h^2 / eta_max")
     force_cfl: float = Field(0.25, gt=0, le=1, description="dt <= force_cfl sqrt(h / |a|max)")

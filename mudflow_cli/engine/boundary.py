@@ -2,9 +2,16 @@
 
 Morris wall particles (the paper's Models 1-3): fixed layers of particles behind each wall. Each
 wall particle carries its wall line n . r = off (n the unit normal pointing into the fluid).
-- Viscous terms see the wall particle with the extrapolated velocity of eq. 10,
-  v_b = -theta v_f, theta = min(theta_max, 1 + d_w / d_f), d_w, d_f the distances of the wall and
-  fluid particle from the wall line (Morris, Fox & Zhu 1997), or v_b = 0 ("zero", Sim 9).
+- Viscous terms see the wall particle with an extrapolated velocity (eq. 10),
+  theta = min(theta_max, 1 + d_w / d_f), d_w, d_f the distances of the wall and the fluid particle
+  from the wall line:
+    "extrapolated" (eq. 10 as printed, the paper's Sim 10):  v_b = -theta v_f;
+    "morris1997" (the Morris, Fox & Zhu 1997 rule the paper cites): the *relative* velocity is
+      v_f - v_b = theta v_f, i.e. v_b = -(theta - 1) v_f; uncapped, this is the linear continuation
+      of the fluid velocity through zero at the wall, so a Couette profile is reproduced exactly;
+    "zero" (Sim 9): v_b = 0;
+    "adami" (Adami, Hu & Adams 2012): v_b = -sum_f v_f W_bf / sum_f W_bf, the mirror of the
+      kernel-averaged fluid velocity around the wall particle (one value per wall particle).
 - Pressure: the wall particle's pressure is extrapolated from its fluid neighbours so that a
   hydrostatic column is held without leakage (Adami, Hu & Adams 2012, eq. 27, fixed walls):
       p_w = [ sum_f p_f W_wf + g . sum_f rho_f (r_w - r_f) W_wf ] / sum_f W_wf,  p_w >= 0,
@@ -14,7 +21,11 @@ wall particle carries its wall line n . r = off (n the unit normal pointing into
 Monaghan–Kajtar (2009) boundary forces (the paper's Model-0): one line of boundary particles on
 the wall line, spacing db = dp / beta; each repels a fluid particle within 2h with
   a_i = (K / beta) r_ik / |r_ik|^2 Phi(|r_ik| / h) 2 m_k / (m_i + m_k),
-Phi the dimensionless Wendland C4 shape (Phi(0) = 1), K = g H (H the initial dam height).
+Phi the dimensionless Wendland C4 shape (Phi(0) = 1), K = k g H (H the initial dam height, k the
+case key numerics.monaghan_strength, default 0.5), plus the
+fluid's viscous term (eq. 6 form, the boundary particle at rest with the fluid's viscosity), which
+gives no-slip friction and damps the spring-like normal motion of the repulsion (without it the
+Sim 0 flume leaks or compresses within 0.1 s).
 """
 
 import math
@@ -26,6 +37,8 @@ from mudflow_cli.engine.kernel import kernel_shape, kernel_w
 
 WALL_EXTRAPOLATED = 0
 WALL_ZERO = 1
+WALL_MORRIS1997 = 2
+WALL_ADAMI = 3
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -41,19 +54,24 @@ def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
             theta = theta_max
     else:
         theta = theta_max
+    if mode == WALL_MORRIS1997:
+        theta -= 1.0
     return -theta * uf, -theta * vf
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, rho, kind, rho0, c2,
-                       gx, gy, h, per_x, per_y, lx, ly, p_wall, rho_wall):
-    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target."""
+def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, kind, rho0, c2,
+                       gx, gy, h, per_x, per_y, lx, ly, p_wall, rho_wall, u_wall, v_wall):
+    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target, and the mirrored
+    kernel-averaged fluid velocity (used by wall_velocity = "adami")."""
     nt = targets.size
     for t in prange(n_fluid_targets, nt):
         w = targets[t]
         sw = 0.0
         sp = 0.0
         sg = 0.0
+        su = 0.0
+        sv = 0.0
         for k in range(start[t], start[t + 1]):
             j = nbr[k]
             dx = x[w] - x[j]
@@ -66,12 +84,18 @@ def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, rho, kind, rh
             sw += wk
             sp += c2 * (rho[j] - rho0) * wk
             sg += rho[j] * (gx * dx + gy * dy) * wk
+            su += u[j] * wk
+            sv += v[j] * wk
         if sw > 0.0:
             p = (sp + sg) / sw
             if p < 0.0:
                 p = 0.0
+            u_wall[w] = -su / sw
+            v_wall[w] = -sv / sw
         else:
             p = 0.0
+            u_wall[w] = 0.0
+            v_wall[w] = 0.0
         p_wall[w] = p
         rho_wall[w] = rho0 + p / c2
 

@@ -1,7 +1,10 @@
 """Momentum pair terms: pressure, the three viscous formulations (eqs. 4, 5, 6) and eq. 8.
 
 All return the acceleration of particle i due to j as (ax, ay) [m/s^2]; grad_i W_ij = F r_ij.
-eps = 0.01 h^2 regularises every 1/r^2.
+eps regularises 1/r^2: 0.01 h^2 in eq. 8, where mu ~ 1/r is singular. In eqs. 4 and 6 the kernel
+factor makes the term F r^2/(r^2 + eps), regular at r = 0 without eps, and eps = 0.01 h^2 would
+weaken the viscous coupling of nearest neighbours by ~2 % at h/dp = 1.5 (a Poiseuille flow 2.7 %
+too fast instead of 1.2 %), so the rates pass only a guard eps = 1e-6 h^2 there.
 
 - pressure:   -m_j (p_i/rho_i^2 + p_j/rho_j^2) grad_i W_ij
 - eq. 5 (stress): +m_j (tau_i/rho_i^2 + tau_j/rho_j^2) . grad_i W_ij, tau = 2 eta D' (deviatoric);

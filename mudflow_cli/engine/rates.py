@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mudflow_cli.engine.boundary import monaghan_kajtar_pair, wall_velocity
+from mudflow_cli.engine.boundary import WALL_ADAMI, monaghan_kajtar_pair, wall_velocity
 from mudflow_cli.engine.cells import WALL
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
 from mudflow_cli.engine.kernel import kernel_f
@@ -27,7 +27,8 @@ BOUNDARY_MONAGHAN = 1
 
 @njit(cache=True, parallel=True, fastmath=True)
 def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, kind,
-                        wnx, wny, woff, rho_wall, h, c, rusanov_coef, hydro_x, hydro_y,
+                        wnx, wny, woff, rho_wall, u_wall, v_wall, h, c, rusanov_coef,
+                        hydro_x, hydro_y,
                         boundary, wall_mode,
                         theta_max, K, n_index, tau_c, B, eta_cap, momentum, correct_gradient,
                         per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy):
@@ -74,8 +75,12 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
                 rhoj = rho_wall[j]
                 # continuity sees the wall's own (zero) velocity
                 d += continuity_pair(mj, ui, vi, dx, dy, f)
-                ujv, vjv = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
-                                         x[j], y[j], xi, yi, ui, vi)
+                if wall_mode == WALL_ADAMI:
+                    ujv = u_wall[j]
+                    vjv = v_wall[j]
+                else:
+                    ujv, vjv = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
+                                             x[j], y[j], xi, yi, ui, vi)
             else:
                 rhoj = rho[j]
                 ujv = u[j]
@@ -115,11 +120,12 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
 
 @njit(cache=True, parallel=True, fastmath=True)
 def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho, mass, kind,
-                  wnx, wny, woff, rho_wall, p_wall, eta, txx, txy, tyy, h, c, rho0,
+                  wnx, wny, woff, rho_wall, p_wall, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
                   per_x, per_y, lx, ly, ax, ay):
     """Pass 2 over fluid targets: total acceleration of each fluid particle."""
-    eps = 0.01 * h * h
+    eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
+    eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
     c2 = c * c
     for t in prange(n_fluid_targets):
         i = targets[t]
@@ -148,6 +154,13 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho,
                     fx, fy = monaghan_kajtar_pair(mk_k_over_beta, mi, mj, dx, dy, r2, h)
                     axi += fx
                     ayi += fy
+                    # the fluid's own viscosity against the boundary particle at rest (no-slip
+                    # friction; it also damps the normal oscillation of the repulsion)
+                    f = fcache[k]
+                    if f != 0.0:
+                        fx, fy = morris_pair(mj, etai, rhoi, etai, rho0, ui, vi, r2, eps_visc, f)
+                        axi += fx
+                        ayi += fy
                     continue
                 f = fcache[k]
                 if f == 0.0:
@@ -155,8 +168,12 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho,
                 rhoj = rho_wall[j]
                 pj = p_wall[j]
                 etaj = etai
-                uj, vj = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
-                                       x[j], y[j], xi, yi, ui, vi)
+                if wall_mode == WALL_ADAMI:
+                    uj = u_wall[j]
+                    vj = v_wall[j]
+                else:
+                    uj, vj = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
+                                           x[j], y[j], xi, yi, ui, vi)
                 txxj = txx[i]
                 txyj = txy[i]
                 tyyj = tyy[i]
@@ -178,9 +195,9 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho,
             vxij = ui - uj
             vyij = vi - vj
             if momentum == MORRIS:
-                fx, fy = morris_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, r2, eps, f)
+                fx, fy = morris_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, r2, eps_visc, f)
             elif momentum == CLEARY:
-                fx, fy = cleary_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, dx, dy, r2, eps, f)
+                fx, fy = cleary_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, dx, dy, r2, eps_visc, f)
             else:
                 fx, fy = stress_pair(mj, rhoi, txx[i], txy[i], tyy[i], rhoj, txxj, txyj, tyyj,
                                      dx, dy, f)

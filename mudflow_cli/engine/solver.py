@@ -7,6 +7,7 @@ prints. Fluid particles occupy indices [0, n_fluid), wall particles [n_fluid, n)
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +16,8 @@ from mudflow_cli.engine import boundary, cells, integrate, momentum, rates
 
 MOMENTUM = {"stress": momentum.STRESS, "cleary": momentum.CLEARY, "morris": momentum.MORRIS}
 BOUNDARY = {"morris": rates.BOUNDARY_MORRIS, "monaghan": rates.BOUNDARY_MONAGHAN}
-WALL_VELOCITY = {"extrapolated": boundary.WALL_EXTRAPOLATED, "zero": boundary.WALL_ZERO}
+WALL_VELOCITY = {"extrapolated": boundary.WALL_EXTRAPOLATED, "zero": boundary.WALL_ZERO,
+                 "morris1997": boundary.WALL_MORRIS1997, "adami": boundary.WALL_ADAMI}
 STATUS_TEXT = {integrate.NAN: "non-finite position, velocity or density",
                integrate.DENSITY: "density left the allowed band",
                integrate.LEAK: "a fluid particle went through a wall"}
@@ -125,6 +127,8 @@ class Engine:
         self.tyy = np.zeros(n)
         self.p_wall = np.zeros(n)
         self.rho_wall = np.full(n, o.rho0)
+        self.u_wall = np.zeros(n)
+        self.v_wall = np.zeros(n)
         self.xs = self.x.copy()
         self.ys = self.y.copy()
         self.us = self.u.copy()
@@ -139,6 +143,8 @@ class Engine:
         self.status = "ok"
         self.status_reason = ""
         self._lists_valid = False
+        self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
+                        "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._build_lists(self.x, self.y)
         self._forces(self.x, self.y, self.u, self.v, self.rho)
 
@@ -155,6 +161,7 @@ class Engine:
         return lo, rc, int((float(coord[live].max()) - lo) // rc) + 1
 
     def _build_lists(self, x, y):
+        t0 = time.perf_counter()
         live = self.kind != cells.REMOVED
         fluid = np.flatnonzero(self.kind[: self.nf] == cells.FLUID)
         if self.boundary == rates.BOUNDARY_MORRIS:
@@ -173,31 +180,41 @@ class Engine:
         self.yb[:] = y
         self.rebuilds += 1
         self._lists_valid = True
+        self.timings["neighbours"] += time.perf_counter() - t0
 
     # -- one force evaluation ---------------------------------------------------------------
     def _forces(self, x, y, u, v, rho):
         o = self.o
         c2 = self.c * self.c
+        t0 = time.perf_counter()
         if self.boundary == rates.BOUNDARY_MORRIS:
             boundary.wall_pressure_pass(self.n_fluid_targets, self.targets, self.start, self.nbr,
-                                        x, y, rho, self.kind, o.rho0, c2, self.gx, self.gy, o.h,
-                                        self.per_x, self.per_y, self.lx, self.ly,
-                                        self.p_wall, self.rho_wall)
+                                        x, y, u, v, rho, self.kind, o.rho0, c2, self.gx,
+                                        self.gy, o.h, self.per_x, self.per_y, self.lx, self.ly,
+                                        self.p_wall, self.rho_wall, self.u_wall, self.v_wall)
+        t1 = time.perf_counter()
         rates.density_strain_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, x, y, u, v, rho, self.mass,
-            self.kind, self.wnx, self.wny, self.woff, self.rho_wall, o.h, self.c,
+            self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.u_wall, self.v_wall,
+            o.h, self.c,
             o.rusanov_coefficient, self.hydro_x, self.hydro_y, self.boundary, self.wall_mode,
             o.theta_max, o.consistency,
             o.flow_index, o.yield_stress, o.regularization, o.viscosity_cap, self.momentum,
             o.gradient_correction, self.per_x, self.per_y, self.lx, self.ly, self.fcache, self.drho, self.eta,
             self.txx, self.txy, self.tyy)
+        t2 = time.perf_counter()
         rates.momentum_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
             rho, self.mass, self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.p_wall,
-            self.eta, self.txx, self.txy, self.tyy, o.h, self.c, o.rho0, self.gx, self.gy,
+            self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c, o.rho0, self.gx, self.gy,
             o.alpha, o.beta, self.momentum, self.boundary, self.wall_mode, o.theta_max,
             o.mk_strength / o.mk_beta, self.per_x, self.per_y, self.lx, self.ly,
             self.ax, self.ay)
+        t3 = time.perf_counter()
+        tm = self.timings
+        tm["walls"] += t1 - t0
+        tm["density_strain"] += t2 - t1
+        tm["momentum"] += t3 - t2
 
     # -- time stepping ------------------------------------------------------------------------
     def next_dt(self) -> StepInfo:
@@ -211,6 +228,8 @@ class Engine:
         """Advance by dt [s]. Returns False (and sets status) if the state went bad."""
         o = self.o
         nf = self.nf
+        t_start = time.perf_counter()
+        before = sum(self.timings.values())
         integrate.predictor(nf, self.kind, self.x, self.y, self.u, self.v, self.rho, self.ax,
                             self.ay, self.drho, dt, self.xs, self.ys, self.us, self.vs, self.rhos)
         self._wrap(self.xs, self.ys)
@@ -232,10 +251,14 @@ class Engine:
         if removed:
             self.removed += removed
             self._lists_valid = False
+        self.timings["integrate"] += (time.perf_counter() - t_start) - (sum(self.timings.values())
+                                                                      - before)
         if code != integrate.OK:
             self.status = "unstable"
-            self.status_reason = (f"{STATUS_TEXT[code]} (fluid particle {idx} at t = "
-                                  f"{self.time:.6g} s, step {self.steps})")
+            self.status_reason = (
+                f"{STATUS_TEXT[code]}: fluid particle {idx} at x = {self.x[idx]:.4g} m, "
+                f"y = {self.y[idx]:.4g} m, rho = {self.rho[idx]:.5g} kg/m3, "
+                f"t = {self.time:.6g} s, step {self.steps}")
             return False
         return True
 
