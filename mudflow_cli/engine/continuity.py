@@ -22,7 +22,7 @@ def continuity_pair(m_j, vxij, vyij, dx, dy, f):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def rusanov_pair(m_j, rho_i, rho_j, c, r, f, hydro):
-    """eq. 9 pair term (without the user coefficient) [kg/m^3/s]; `hydro` is the hydrostatic
-    density difference rho0 (g . r_ij) / c^2 to discount (0 for eq. 9 as printed)."""
-    return m_j / rho_j * c * (rho_i - rho_j - hydro) * f * r
+def rusanov_pair(vol_j, rho_i, rho_j, c, r, f, hydro):
+    """eq. 9 pair term (without the user coefficient) [kg/m^3/s], vol_j = m_j / rho_j; `hydro`
+    is the hydrostatic density difference rho0 (g . r_ij) / c^2 to discount (0 as printed)."""
+    return vol_j * c * (rho_i - rho_j - hydro) * f * r

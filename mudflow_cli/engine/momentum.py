@@ -37,17 +37,17 @@ def harmonic_pair(eta_i, eta_j):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def pressure_pair(m_j, p_i, rho_i, p_j, rho_j, dx, dy, f):
-    """Symmetric pressure gradient term."""
-    s = -m_j * (p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)) * f
+def pressure_pair(m_j, prho2_i, prho2_j, dx, dy, f):
+    """Symmetric pressure gradient term; prho2 = p / rho^2 (precomputed per particle)."""
+    s = -m_j * (prho2_i + prho2_j) * f
     return s * dx, s * dy
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def stress_pair(m_j, rho_i, txx_i, txy_i, tyy_i, rho_j, txx_j, txy_j, tyy_j, dx, dy, f):
-    """eq. 5 deviatoric part."""
-    ai = 1.0 / (rho_i * rho_i)
-    aj = 1.0 / (rho_j * rho_j)
+def stress_pair(m_j, irho_i, txx_i, txy_i, tyy_i, irho_j, txx_j, txy_j, tyy_j, dx, dy, f):
+    """eq. 5 deviatoric part; irho = 1 / rho."""
+    ai = irho_i * irho_i
+    aj = irho_j * irho_j
     sxx = txx_i * ai + txx_j * aj
     sxy = txy_i * ai + txy_j * aj
     syy = tyy_i * ai + tyy_j * aj
@@ -56,28 +56,28 @@ def stress_pair(m_j, rho_i, txx_i, txy_i, tyy_i, rho_j, txx_j, txy_j, tyy_j, dx,
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def cleary_pair(m_j, eta_i, rho_i, eta_j, rho_j, vxij, vyij, dx, dy, r2, eps, f):
-    """eq. 4 viscous term."""
-    s = m_j * 16.0 * harmonic_pair(eta_i, eta_j) / (rho_i * rho_j) \
+def cleary_pair(m_j, eta_i, irho_i, eta_j, irho_j, vxij, vyij, dx, dy, r2, eps, f):
+    """eq. 4 viscous term; irho = 1 / rho."""
+    s = m_j * 16.0 * harmonic_pair(eta_i, eta_j) * irho_i * irho_j \
         * (vxij * dx + vyij * dy) / (r2 + eps) * f
     return s * dx, s * dy
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def morris_pair(m_j, eta_i, rho_i, eta_j, rho_j, vxij, vyij, r2, eps, f):
-    """eq. 6 viscous term (Morris et al. 1997 with harmonic-mean viscosity)."""
-    s = m_j * 4.0 * harmonic_pair(eta_i, eta_j) * f * r2 / (rho_i * rho_j * (r2 + eps))
+def morris_pair(m_j, eta_i, irho_i, eta_j, irho_j, vxij, vyij, r2, eps, f):
+    """eq. 6 viscous term (Morris et al. 1997 with harmonic-mean viscosity); irho = 1 / rho."""
+    s = m_j * 4.0 * harmonic_pair(eta_i, eta_j) * f * irho_i * irho_j * r2 / (r2 + eps)
     return s * vxij, s * vyij
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def artificial_viscosity_pair(m_j, rho_i, rho_j, c, h, alpha, beta, vxij, vyij, dx, dy,
+def artificial_viscosity_pair(m_j, irho_i, irho_j, c, h, alpha, beta, vxij, vyij, dx, dy,
                               r2, eps, f):
-    """eq. 8, only for approaching pairs."""
+    """eq. 8, only for approaching pairs; rho_bar = (rho_i + rho_j)/2 from irho = 1/rho."""
     vr = vxij * dx + vyij * dy
     if vr >= 0.0:
         return 0.0, 0.0
     mu = h * vr / (r2 + eps)
-    pi_ij = (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
+    pi_ij = (-alpha * c * mu + beta * mu * mu) * 2.0 * irho_i * irho_j / (irho_i + irho_j)
     s = -m_j * pi_ij * f
     return s * dx, s * dy

@@ -26,7 +26,7 @@ BOUNDARY_MONAGHAN = 1
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, kind,
+def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, vol, kind,
                         wnx, wny, woff, rho_wall, u_wall, v_wall, h, c, rusanov_coef,
                         hydro_x, hydro_y,
                         boundary, wall_mode,
@@ -34,12 +34,14 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
                         per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy):
     """Pass 1 over fluid targets. Writes fcache[k], drho, eta and (eq. 5) tau.
 
+    vol = m / rho per particle (walls: m / rho_wall), see `particle_terms`.
     (hydro_x, hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
     With `correct_gradient` the velocity gradient is renormalised, L <- L M^-1 with
     M = -sum_j V_j r_ij (x) grad_i W_ij (Bonet & Lok 1999), exact for any linear velocity field
     even where the kernel is truncated (free surface); left uncorrected where det M <= 0.05
     (a particle with almost no neighbours).
     """
+    h2x4 = 4.0 * h * h
     for t in prange(n_fluid_targets):
         i = targets[t]
         xi = x[i]
@@ -63,16 +65,17 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
                 dx -= lx * np.rint(dx / lx)
             if per_y:
                 dy -= ly * np.rint(dy / ly)
-            r = math.sqrt(dx * dx + dy * dy)
+            r2 = dx * dx + dy * dy
+            if r2 >= h2x4:                  # in the Verlet skin, outside the support
+                fcache[k] = 0.0
+                continue
+            r = math.sqrt(r2)
             f = kernel_f(r, h)
             fcache[k] = f
-            if f == 0.0:
-                continue
             mj = mass[j]
             if kind[j] == WALL:
                 if boundary != BOUNDARY_MORRIS:
                     continue
-                rhoj = rho_wall[j]
                 # continuity sees the wall's own (zero) velocity
                 d += continuity_pair(mj, ui, vi, dx, dy, f)
                 if wall_mode == WALL_ADAMI:
@@ -81,24 +84,26 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
                 else:
                     ujv, vjv = wall_velocity(wall_mode, theta_max, wnx[j], wny[j], woff[j],
                                              x[j], y[j], xi, yi, ui, vi)
+                rhoj = rho_wall[j]
             else:
                 rhoj = rho[j]
                 ujv = u[j]
                 vjv = v[j]
                 d += continuity_pair(mj, ui - ujv, vi - vjv, dx, dy, f)
+            vj = vol[j]
             if rusanov_coef > 0.0:
-                d += rusanov_coef * rusanov_pair(mj, rhoi, rhoj, c, r, f,
+                d += rusanov_coef * rusanov_pair(vj, rhoi, rhoj, c, r, f,
                                                  hydro_x * dx + hydro_y * dy)
-            vol = mj / rhoj * f
+            vf = vj * f
             dux = ujv - ui
             duy = vjv - vi
-            lxx += vol * dux * dx
-            lxy += vol * dux * dy
-            lyx += vol * duy * dx
-            lyy += vol * duy * dy
-            mxx -= vol * dx * dx
-            mxy -= vol * dx * dy
-            myy -= vol * dy * dy
+            lxx += vf * dux * dx
+            lxy += vf * dux * dy
+            lyx += vf * duy * dx
+            lyy += vf * duy * dy
+            mxx -= vf * dx * dx
+            mxy -= vf * dx * dy
+            myy -= vf * dy * dy
         drho[i] = d
         if correct_gradient:
             det = mxx * myy - mxy * mxy
@@ -119,28 +124,50 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho, mass, kind,
-                  wnx, wny, woff, rho_wall, p_wall, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
+def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, irho, prho2):
+    """Per-particle factors of the pair terms, so the pair loops never divide by a density:
+    vol = m / rho, irho = 1 / rho, prho2 = p / rho^2 (fluid from eq. 7, walls from the wall pass).
+    """
+    n = rho.size
+    for i in prange(n):
+        if i < n_fluid:
+            r = rho[i]
+            p = c2 * (r - rho0)
+        else:
+            r = rho_wall[i]
+            p = p_wall[i]
+        ir = 1.0 / r
+        vol[i] = mass[i] * ir
+        irho[i] = ir
+        prho2[i] = p * ir * ir
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
+                  kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
                   per_x, per_y, lx, ly, ax, ay):
     """Pass 2 over fluid targets: total acceleration of each fluid particle."""
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
-    c2 = c * c
     for t in prange(n_fluid_targets):
         i = targets[t]
         xi = x[i]
         yi = y[i]
         ui = u[i]
         vi = v[i]
-        rhoi = rho[i]
+        iri = irho[i]
+        pri = prho2[i]
         mi = mass[i]
-        pi = c2 * (rhoi - rho0)
         etai = eta[i]
         axi = gx
         ayi = gy
         for k in range(start[t], start[t + 1]):
+            f = fcache[k]
             j = nbr[k]
+            wall = kind[j] == WALL
+            if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
+                continue
             dx = xi - x[j]
             dy = yi - y[j]
             if per_x:
@@ -149,24 +176,19 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho,
                 dy -= ly * np.rint(dy / ly)
             r2 = dx * dx + dy * dy
             mj = mass[j]
-            if kind[j] == WALL:
+            if wall:
                 if boundary != BOUNDARY_MORRIS:
                     fx, fy = monaghan_kajtar_pair(mk_k_over_beta, mi, mj, dx, dy, r2, h)
                     axi += fx
                     ayi += fy
                     # the fluid's own viscosity against the boundary particle at rest (no-slip
                     # friction; it also damps the normal oscillation of the repulsion)
-                    f = fcache[k]
                     if f != 0.0:
-                        fx, fy = morris_pair(mj, etai, rhoi, etai, rho0, ui, vi, r2, eps_visc, f)
+                        fx, fy = morris_pair(mj, etai, iri, etai, 1.0 / rho0, ui, vi, r2,
+                                             eps_visc, f)
                         axi += fx
                         ayi += fy
                     continue
-                f = fcache[k]
-                if f == 0.0:
-                    continue
-                rhoj = rho_wall[j]
-                pj = p_wall[j]
                 etaj = etai
                 if wall_mode == WALL_ADAMI:
                     uj = u_wall[j]
@@ -178,33 +200,30 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, rho,
                 txyj = txy[i]
                 tyyj = tyy[i]
             else:
-                f = fcache[k]
-                if f == 0.0:
-                    continue
-                rhoj = rho[j]
-                pj = c2 * (rhoj - rho0)
                 etaj = eta[j]
                 uj = u[j]
                 vj = v[j]
                 txxj = txx[j]
                 txyj = txy[j]
                 tyyj = tyy[j]
-            fx, fy = pressure_pair(mj, pi, rhoi, pj, rhoj, dx, dy, f)
+            irj = irho[j]
+            fx, fy = pressure_pair(mj, pri, prho2[j], dx, dy, f)
             axi += fx
             ayi += fy
             vxij = ui - uj
             vyij = vi - vj
             if momentum == MORRIS:
-                fx, fy = morris_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, r2, eps_visc, f)
+                fx, fy = morris_pair(mj, etai, iri, etaj, irj, vxij, vyij, r2, eps_visc, f)
             elif momentum == CLEARY:
-                fx, fy = cleary_pair(mj, etai, rhoi, etaj, rhoj, vxij, vyij, dx, dy, r2, eps_visc, f)
+                fx, fy = cleary_pair(mj, etai, iri, etaj, irj, vxij, vyij, dx, dy, r2, eps_visc,
+                                     f)
             else:
-                fx, fy = stress_pair(mj, rhoi, txx[i], txy[i], tyy[i], rhoj, txxj, txyj, tyyj,
+                fx, fy = stress_pair(mj, iri, txx[i], txy[i], tyy[i], irj, txxj, txyj, tyyj,
                                      dx, dy, f)
             axi += fx
             ayi += fy
             if alpha > 0.0 or beta > 0.0:
-                fx, fy = artificial_viscosity_pair(mj, rhoi, rhoj, c, h, alpha, beta, vxij, vyij,
+                fx, fy = artificial_viscosity_pair(mj, iri, irj, c, h, alpha, beta, vxij, vyij,
                                                    dx, dy, r2, eps, f)
                 axi += fx
                 ayi += fy

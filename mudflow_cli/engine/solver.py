@@ -129,6 +129,9 @@ class Engine:
         self.rho_wall = np.full(n, o.rho0)
         self.u_wall = np.zeros(n)
         self.v_wall = np.zeros(n)
+        self.vol = np.zeros(n)
+        self.irho = np.zeros(n)
+        self.prho2 = np.zeros(n)
         self.xs = self.x.copy()
         self.ys = self.y.copy()
         self.us = self.u.copy()
@@ -192,10 +195,12 @@ class Engine:
                                         x, y, u, v, rho, self.kind, o.rho0, c2, self.gx,
                                         self.gy, o.h, self.per_x, self.per_y, self.lx, self.ly,
                                         self.p_wall, self.rho_wall, self.u_wall, self.v_wall)
+        rates.particle_terms(self.nf, self.kind, rho, self.mass, o.rho0, c2, self.rho_wall,
+                             self.p_wall, self.vol, self.irho, self.prho2)
         t1 = time.perf_counter()
         rates.density_strain_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, x, y, u, v, rho, self.mass,
-            self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.u_wall, self.v_wall,
+            self.vol, self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.u_wall, self.v_wall,
             o.h, self.c,
             o.rusanov_coefficient, self.hydro_x, self.hydro_y, self.boundary, self.wall_mode,
             o.theta_max, o.consistency,
@@ -205,10 +210,11 @@ class Engine:
         t2 = time.perf_counter()
         rates.momentum_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
-            rho, self.mass, self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.p_wall,
-            self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c, o.rho0, self.gx, self.gy,
-            o.alpha, o.beta, self.momentum, self.boundary, self.wall_mode, o.theta_max,
-            o.mk_strength / o.mk_beta, self.per_x, self.per_y, self.lx, self.ly,
+            self.mass, self.irho, self.prho2, self.kind, self.wnx, self.wny, self.woff,
+            self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c,
+            o.rho0, self.gx, self.gy, o.alpha, o.beta, self.momentum, self.boundary,
+            self.wall_mode, o.theta_max, o.mk_strength / o.mk_beta, self.per_x, self.per_y,
+            self.lx, self.ly,
             self.ax, self.ay)
         t3 = time.perf_counter()
         tm = self.timings
