@@ -15,7 +15,13 @@ wall particle carries its wall line n . r = off (n the unit normal pointing into
 - Pressure: the wall particle's pressure is extrapolated from its fluid neighbours so that a
   hydrostatic column is held without leakage (Adami, Hu & Adams 2012, eq. 27, fixed walls):
       p_w = [ sum_f p_f W_wf + g . sum_f rho_f (r_w - r_f) W_wf ] / sum_f W_wf,  p_w >= 0,
-  and its density follows from eq. 7, rho_w = rho0 + p_w / c^2.
+  and its density follows from eq. 7, rho_w = rho0 + p_w / c^2. For a fluid particle whose kernel
+  is cut by the free surface (tr(M)/2 < 0.8, rates.SURFACE_SUPPORT) the fluid side of the
+  fluid-wall pressure term counts as max(p_f, p_w): a particle of a layer one or two particles
+  thick (p_f ~ 0) then gets the support a full column would give it. With the plain symmetric term
+  it gets half, and such particles sank through the bed of the Laigle–Coussot flume at dp = 6 mm;
+  applied to every particle the floor would disturb a hydrostatic column (residual speeds 1 %
+  instead of 0.1 % of sqrt(g H)), applied at the surface only it does not.
   A wall particle with no fluid neighbour keeps p_w = 0 and takes no part.
 
 Monaghan–Kajtar (2009) boundary forces (the paper's Model-0): one line of boundary particles on

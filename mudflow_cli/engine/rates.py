@@ -23,6 +23,7 @@ from mudflow_cli.engine.rheology import hb_viscosity, shear_rate
 
 BOUNDARY_MORRIS = 0
 BOUNDARY_MONAGHAN = 1
+SURFACE_SUPPORT = 0.8      # support = tr(M)/2 below this: the kernel is cut by a free surface
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -31,7 +32,7 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
                         hydro_x, hydro_y,
                         boundary, wall_mode,
                         theta_max, K, n_index, tau_c, B, eta_cap, momentum, correct_gradient,
-                        per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy):
+                        per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy, support):
     """Pass 1 over fluid targets. Writes fcache[k], drho, eta and (eq. 5) tau.
 
     vol = m / rho per particle (walls: m / rho_wall), see `particle_terms`.
@@ -105,6 +106,7 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
             mxy -= vf * dx * dy
             myy -= vf * dy * dy
         drho[i] = d
+        support[i] = 0.5 * (mxx + myy)
         if correct_gradient:
             det = mxx * myy - mxy * mxy
             if det > 0.05:
@@ -144,7 +146,7 @@ def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, ir
 
 @njit(cache=True, parallel=True, fastmath=True)
 def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
-                  kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
+                  support, kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
                   per_x, per_y, lx, ly, ax, ay):
     """Pass 2 over fluid targets: total acceleration of each fluid particle."""
@@ -160,6 +162,7 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
         pri = prho2[i]
         mi = mass[i]
         etai = eta[i]
+        surface = support[i] < SURFACE_SUPPORT
         axi = gx
         ayi = gy
         for k in range(start[t], start[t + 1]):
@@ -207,7 +210,12 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                 txyj = txy[j]
                 tyyj = tyy[j]
             irj = irho[j]
-            fx, fy = pressure_pair(mj, pri, prho2[j], dx, dy, f)
+            if wall and surface:
+                # a free-surface particle on a wall (a layer one or two particles thick) counts
+                # at least the wall pressure: see boundary.py
+                fx, fy = pressure_pair(mj, max(pri, prho2[j]), prho2[j], dx, dy, f)
+            else:
+                fx, fy = pressure_pair(mj, pri, prho2[j], dx, dy, f)
             axi += fx
             ayi += fy
             vxij = ui - uj

@@ -132,6 +132,7 @@ class Engine:
         self.vol = np.zeros(n)
         self.irho = np.zeros(n)
         self.prho2 = np.zeros(n)
+        self.support = np.ones(n)
         self.xs = self.x.copy()
         self.ys = self.y.copy()
         self.us = self.u.copy()
@@ -206,11 +207,11 @@ class Engine:
             o.theta_max, o.consistency,
             o.flow_index, o.yield_stress, o.regularization, o.viscosity_cap, self.momentum,
             o.gradient_correction, self.per_x, self.per_y, self.lx, self.ly, self.fcache, self.drho, self.eta,
-            self.txx, self.txy, self.tyy)
+            self.txx, self.txy, self.tyy, self.support)
         t2 = time.perf_counter()
         rates.momentum_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
-            self.mass, self.irho, self.prho2, self.kind, self.wnx, self.wny, self.woff,
+            self.mass, self.irho, self.prho2, self.support, self.kind, self.wnx, self.wny, self.woff,
             self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c,
             o.rho0, self.gx, self.gy, o.alpha, o.beta, self.momentum, self.boundary,
             self.wall_mode, o.theta_max, o.mk_strength / o.mk_beta, self.per_x, self.per_y,
