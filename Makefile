@@ -4,7 +4,7 @@
 PYTHON   ?= python3
 VENV     := .venv
 DEMO_CASE ?= configs/laigle-coussot.toml
-DEMO_SET  ?= numerics.dp=0.006
+DEMO_SET  ?= numerics.dp=0.005
 DEMO_OUT  ?= out/laigle-coussot.nc
 
 .PHONY: run test clean-venv

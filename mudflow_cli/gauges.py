@@ -25,20 +25,11 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["gauge_depths", "gauge_depths_kernel", "wendland_c4", "GaugeRecorder"]
+from mudflow_cli.engine.kernel import kernel_w
+
+__all__ = ["gauge_depths", "gauge_depths_kernel", "GaugeRecorder"]
 
 PHI_SURFACE = 0.5  # fluid fraction that marks the free surface
-
-
-@njit(cache=True)
-def wendland_c4(r, h):
-    """Wendland C4 kernel in 2D, support 2h (1/m^2): 9/(4 pi h^2) (1-q/2)^6 (35q^2/12 + 3q + 1)."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    a = 1.0 - 0.5 * q
-    a2 = a * a
-    return 9.0 / (4.0 * math.pi * h * h) * (a2 * a2 * a2) * (35.0 / 12.0 * q * q + 3.0 * q + 1.0)
 
 
 @njit(cache=True)
@@ -85,11 +76,11 @@ def gauge_depths_kernel(x, y, volume, active, gauge_x, h, dp):
                 ry = ys - y[j]
                 r = math.sqrt(ddx * ddx + ry * ry)
                 if r < support:
-                    phi += volume[j] * wendland_c4(r, h)
+                    phi += volume[j] * kernel_w(r, h)
                 ry = ys + y[j]  # mirror image of particle j in the bed
                 r = math.sqrt(ddx * ddx + ry * ry)
                 if r < support:
-                    phi += volume[j] * wendland_c4(r, h)
+                    phi += volume[j] * kernel_w(r, h)
             if s > 0 and phi_prev >= PHI_SURFACE and phi < PHI_SURFACE:
                 # downward crossing between ys - dy and ys: keep the highest one
                 depth = ys - dy + (phi_prev - PHI_SURFACE) / (phi_prev - phi) * dy

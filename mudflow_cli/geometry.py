@@ -11,8 +11,8 @@ bed (bed surface y = 0). Global elevation of a point: z = -x sin(theta) + y cos(
   eq. 7, rho = rho0 + p / c^2, so the column starts at rest; mass = rho dp^2.
 - c = sqrt(g H) / M (eq. 7) with H = gate_height.
 - Morris walls: `layers` rows of wall particles (enough to fill the 2h support) under the bed from
-  the back wall to the end of the flume, behind the back wall at x = -L_r and, with end_wall, beyond
-  x = flume_length. Each wall particle stores its wall line n . r = off (n into the fluid); the
+  the back wall to the end of the flume (and `layers` spacings past an open end, where fluid is
+  removed), behind the back wall at x = -L_r and, with end_wall, beyond x = flume_length. Each wall particle stores its wall line n . r = off (n into the fluid); the
   corner blocks use the bisector through the corner.
 - Monaghan–Kajtar: one line of boundary particles on each wall line at spacing dp / 2.
 """
@@ -84,8 +84,11 @@ def morris_walls(back_x, end_x, end_wall, wall_top, dp, layers):
     """Wall particle blocks: bed, back wall, corners and (optionally) the end wall."""
     t = layers * dp
     r2 = 1.0 / math.sqrt(2.0)
+    # an open end keeps the bed a kernel support past the outflow line, so a particle about to
+    # leave is still fully supported (it is removed at x > end_x)
+    bed_end = end_x if end_wall else end_x + t
     blocks = [
-        _wall_block(back_x, end_x, -t, 0.0, dp, 0.0, 1.0, (0.0, 0.0)),                # bed
+        _wall_block(back_x, bed_end, -t, 0.0, dp, 0.0, 1.0, (0.0, 0.0)),              # bed
         _wall_block(back_x - t, back_x, 0.0, wall_top, dp, 1.0, 0.0, (back_x, 0.0)),  # back
         _wall_block(back_x - t, back_x, -t, 0.0, dp, r2, r2, (back_x, 0.0)),          # corner
     ]

@@ -8,6 +8,8 @@ sample taken so far). No files, no printing: progress goes to an optional callba
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 
@@ -59,8 +61,35 @@ def _depths(engine: Engine, gauge_x: np.ndarray) -> np.ndarray:
                         engine.live, gauge_x, engine.o.h, engine.o.dp)
 
 
+class _StopRequest:
+    """Turns Ctrl-C (SIGINT) into a flag the loop checks between steps, so an interrupt never
+    lands inside compiled code; the run then ends as "failed: interrupted" with what it has."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
 def simulate(case, threads: int = 0, progress: Progress | None = None) -> RunRecord:
     """Run one case to its stop rule and return everything it recorded."""
+    with _StopRequest() as stop:
+        return _simulate(case, threads, progress, stop)
+
+
+def _simulate(case, threads, progress, stop) -> RunRecord:
     wall0 = time.perf_counter()
     threads = threads or case.run.threads or numba.config.NUMBA_DEFAULT_NUM_THREADS
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
@@ -90,6 +119,9 @@ def simulate(case, threads: int = 0, progress: Progress | None = None) -> RunRec
             if recorder.all_arrived and t >= recorder.last_arrival + case.run.stop_after_last_arrival:
                 break
             if not engine.live.any():
+                break
+            if stop.requested:
+                status, reason = "failed", f"interrupted at t = {engine.time:.6g} s"
                 break
             info = engine.next_dt()
             dt = min(info.dt, end_time - t)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mudflow_cli.gauges import GaugeRecorder, gauge_depths, wendland_c4
+from mudflow_cli.gauges import GaugeRecorder, gauge_depths
 
 DP = 0.0029
 
@@ -25,21 +25,6 @@ def depths(X, Y, gauge_x, h_ratio=1.5, active=None, dp=DP):
     if active is None:
         active = np.ones(n, dtype=bool)
     return gauge_depths(X, Y, np.full(n, dp * dp), active, np.asarray(gauge_x, float), h_ratio * dp, dp)
-
-
-def test_kernel_is_normalised_wendland_c4():
-    h = 0.01
-    # 2 pi int_0^{2h} r W(r) dr = 1 (composite Simpson, W is smooth)
-    r = np.linspace(0.0, 2 * h, 4001)
-    w = np.array([wendland_c4(ri, h) for ri in r])
-    f = 2 * np.pi * r * w
-    integral = (r[1] - r[0]) / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
-    assert integral == pytest.approx(1.0, abs=1e-10)
-    assert wendland_c4(0.0, h) == pytest.approx(9 / (4 * np.pi * h * h), rel=1e-14)
-    assert wendland_c4(2 * h, h) == 0.0
-    q = 0.7
-    expected = 9 / (4 * np.pi * h * h) * (1 - q / 2) ** 6 * (35 * q * q / 12 + 3 * q + 1)
-    assert wendland_c4(q * h, h) == pytest.approx(expected, rel=1e-14)
 
 
 @pytest.mark.parametrize("h_ratio", [1.3, 1.5, 2.0])

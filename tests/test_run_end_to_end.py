@@ -1,0 +1,138 @@
+"""`mudsph run` end to end, in a subprocess, on a tiny real flume."""
+
+import hashlib
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+import pytest
+import xarray as xr
+
+TINY = """
+[case]
+name = "tiny-flume"
+[material]
+density = 1410.0
+yield_stress = 19.0
+consistency = 3.5
+flow_index = 0.3333333333
+[geometry]
+slope = 0.21
+reservoir = "wedge"
+gate_height = 0.14
+flume_length = 0.6
+[[gauges]]
+name = "near"
+x = 0.1
+[[gauges]]
+name = "mid"
+x = 0.2
+[[gauges]]
+name = "far"
+x = 0.3
+[gauge_settings]
+threshold = 0.01
+interval = 0.01
+[numerics]
+dp = 0.01
+[run]
+end_time = {end_time}
+stop_after_last_arrival = 0.05
+"""
+
+
+def mudsph(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "mudflow_cli.cli", *args], capture_output=True,
+                          text=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    case = d / "tiny.toml"
+    case.write_text(TINY.format(end_time=1.5))
+    out = d / "tiny.nc"
+    proc = mudsph("run", str(case), "-o", str(out), "--quiet", "--threads", "1")
+    return proc, out
+
+
+def test_run_writes_a_complete_cf_dataset(tiny_run):
+    proc, out = tiny_run
+    assert proc.returncode == 0, proc.stderr
+    ds = xr.open_dataset(out)
+    for name in ("gauge_x", "arrival_time", "depth", "time", "gauge"):
+        assert name in ds.variables
+    for name, var in ds.variables.items():
+        assert "units" in var.attrs and "long_name" in var.attrs, name
+    for attr in ("case_toml", "case_sha256", "mudsph_version", "numba_version", "status",
+                 "status_reason", "fluid_particles", "wall_particles", "steps",
+                 "simulated_time_s", "wall_time_s", "Conventions", "history"):
+        assert attr in ds.attrs, attr
+    assert ds.attrs["status"] == "ok" and ds.attrs["status_reason"] == ""
+    assert ds.attrs["Conventions"].startswith("CF-")
+    # the stored case is the resolved case, and its hash is the hash of that text
+    resolved = tomllib.loads(ds.attrs["case_toml"])
+    assert resolved["numerics"]["dp"] == 0.01 and resolved["case"]["name"] == "tiny-flume"
+    assert ds.attrs["fluid_particles"] == pytest.approx(0.5 * 0.14 ** 2 / 0.21 / 0.01 ** 2, rel=0.05)
+    assert len(ds.attrs["case_sha256"]) == 64
+
+
+def test_arrival_times_and_depth_histories_are_physical(tiny_run):
+    proc, out = tiny_run
+    ds = xr.open_dataset(out)
+    arrival = ds["arrival_time"].values
+    assert np.all(np.isfinite(arrival))
+    assert np.all(np.diff(arrival) > 0)                   # farther gauges are reached later
+    depth = ds["depth"].values
+    t = ds["time"].values
+    assert np.all(depth >= 0)
+    threshold = 0.01
+    for k in range(arrival.size):
+        before = t < arrival[k] - 1e-9
+        assert np.all(depth[before, k] < threshold)
+        assert depth[np.searchsorted(t, arrival[k]), k] >= threshold
+        assert depth[0, k] == 0.0                        # dry bed at t = 0
+    # the stop rule: 0.05 s after the last arrival (one sampling interval of slack)
+    assert ds.attrs["simulated_time_s"] == pytest.approx(arrival.max() + 0.05, abs=0.011)
+    # and the table on stdout shows them
+    for name, value in zip(ds["gauge"].values, arrival):
+        assert name in proc.stdout and f"{value:.3f}" in proc.stdout
+
+
+def test_a_run_killed_half_way_leaves_no_file(tmp_path):
+    case = tmp_path / "long.toml"
+    case.write_text(TINY.format(end_time=60.0).replace("stop_after_last_arrival = 0.05",
+                                                       "stop_after_last_arrival = 60.0"))
+    out = tmp_path / "long.nc"
+    p = subprocess.Popen([sys.executable, "-m", "mudflow_cli.cli", "run", str(case), "-o",
+                          str(out), "--threads", "1"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(6.0)                                      # imported, compiled or cached, running
+    assert p.poll() is None, p.communicate()
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    assert not out.exists()
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".nc") or ".tmp" in f]
+
+
+def test_an_interrupted_run_writes_what_it_has_with_its_reason(tmp_path):
+    case = tmp_path / "long.toml"
+    case.write_text(TINY.format(end_time=60.0).replace("stop_after_last_arrival = 0.05",
+                                                       "stop_after_last_arrival = 60.0"))
+    out = tmp_path / "long.nc"
+    p = subprocess.Popen([sys.executable, "-m", "mudflow_cli.cli", "run", str(case), "-o",
+                          str(out), "--threads", "1", "--quiet"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 1, stderr
+    assert "Traceback" not in stderr
+    ds = xr.open_dataset(out)
+    assert ds.attrs["status"] == "failed" and "interrupted" in ds.attrs["status_reason"]
+    assert ds.attrs["simulated_time_s"] > 0 and ds.sizes["time"] > 1
