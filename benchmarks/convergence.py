@@ -10,12 +10,13 @@ coarse resolution; this script reruns them finer and prints one table row per me
 2. Herschel-Bulkley plane Poiseuille with a plug (H = 0.01 m, rho = 1000, F = 0.2 m/s^2, K = 1,
    n = 0.8, tau_c = 1 Pa, B = 20 s, cap 20 Pa s, c = 0.05 m/s), started from the ideal profile,
    30 / 40 across, to t = 0.16 s: relative L2 against the exact regularised (capped) profile, and
-   the relative error of the plug speed (mean u where |y - H| < y0 / 4).
+   the signed relative error of the plug speed (mean u where |y - H| < y0 / 4; + = too fast).
 3. Koshizuka & Oka (1996) dam break (configs/koshizuka-oka.toml) at dp = L/20 and L/40 with
    artificial viscosity alpha = 0.02 and 0.1 (eq. 8): max |Z_sim - Z| / Z over the measured
-   points with T <= 3, the front being the furthest x where the gauge depth is > 0.
+   points with T <= 3, the front being the furthest x where the gauge depth is > 0 (the row
+   names the worst point).
 
-    NUMBA_NUM_THREADS=1 python benchmarks/convergence.py            # full set (~15 min, 1 core)
+    NUMBA_NUM_THREADS=1 python benchmarks/convergence.py            # full set (~1.5 min, 1 core)
     NUMBA_NUM_THREADS=1 python benchmarks/convergence.py --quick    # 20/30 across, L/20 only
     python benchmarks/convergence.py --cases poiseuille hb          # a subset
 
@@ -124,15 +125,17 @@ def herschel_bulkley(n_across: int, wall: str):
     engine = Engine(parts, opts)
     advance_to(engine, HB_END)
     seconds = time.perf_counter() - t0
-    y = engine.y[:nf]                                      # particles stay in their layer
+    # the plug core |y - H| < y0 / 4 is chosen on the initial lattice: at 40 across a layer sits
+    # exactly on its edge, and round-off drift in y must not move it in or out
+    core = np.abs(y - H) < HB["tau_c"] / (rho * HB["F"]) / 4
+    y = engine.y[:nf]                                      # (particles stay in their layer)
     s = np.minimum(y, L - y)
     u = engine.u[:nf]
     exact = hb_regularised_profile(s, **HB, B=HB_B, eta_cap=HB_CAP)
-    core = np.abs(y - H) < HB["tau_c"] / (rho * HB["F"]) / 4
-    plug = abs(float(np.mean(u[core])) - float(exact.max())) / float(exact.max())
+    plug = float(np.mean(u[core])) / float(exact.max()) - 1.0      # signed: + = too fast
     name = "HB Poiseuille (plug)"
     yield (name, f"{n_across} across", wall, f"L2 u, t = {HB_END:g} s", rel_l2(u, exact), seconds)
-    yield (name, f"{n_across} across", wall, "plug speed", plug, seconds)
+    yield (name, f"{n_across} across", wall, "plug speed (signed)", plug, seconds)
 
 
 def dam_break(divisions: int, alpha: float):
@@ -145,24 +148,25 @@ def dam_break(divisions: int, alpha: float):
     t0 = time.perf_counter()
     particles, flume = build_particles(case)
     engine = Engine(particles, engine_options(case, flume))
-    worst, worst_T = 0.0, math.nan
+    worst, where = 0.0, ""
     for T, Z in zip(KO_T, KO_Z):
         advance_to(engine, T * math.sqrt(L / (2 * g)))
         z_sim = (front_position(engine, flume, dp) - flume.back_x) / L
         err = abs(z_sim - Z) / Z
-        if err > worst:
-            worst, worst_T = err, T
-    measure = f"max rel. front error, T <= 3 (worst T = {worst_T:g})"
+        if err >= worst:
+            worst, where = err, f"T = {T:g}: Z_sim = {z_sim:.3f} vs {Z:.3f}"
+    measure = f"max rel. front error, T <= 3 (worst {where})"
     yield (f"KO dam break, alpha = {alpha:g}", f"dp = L/{divisions}",
            case.numerics.wall_velocity, measure, worst, time.perf_counter() - t0)
 
 
-def plan(quick: bool, cases: list[str]):
+def plan(quick: bool, cases: list[str], poiseuille_across: list[int] | None = None):
     """(label, generator factory) for every run of the selected set."""
     runs = []
     if "poiseuille" in cases:
+        across = poiseuille_across or ((20, 30) if quick else (20, 30, 40))
         runs += [(f"Poiseuille {n} across {w}", lambda n=n, w=w: poiseuille(n, w))
-                 for n in ((20, 30) if quick else (20, 30, 40)) for w in WALLS]
+                 for n in across for w in WALLS]
     if "hb" in cases:
         runs += [(f"HB {n} across {w}", lambda n=n, w=w: herschel_bulkley(n, w))
                  for n in ((30,) if quick else (30, 40)) for w in ("adami", "extrapolated")]
@@ -180,7 +184,8 @@ def warm_up() -> None:
 
 def fmt_row(row) -> str:
     case, res, wall, measure, err, secs = row
-    return f"| {case} | {res} | {wall} | {measure} | {100 * err:.2f} % | {secs:.1f} |"
+    sign = "+" if "signed" in measure else ""
+    return f"| {case} | {res} | {wall} | {measure} | {100 * err:{sign}.2f} % | {secs:.1f} |"
 
 
 def main() -> None:
@@ -189,6 +194,8 @@ def main() -> None:
                     help="smaller set: Poiseuille 20/30 across, HB 30 across, dam break L/20")
     ap.add_argument("--cases", nargs="*", default=["poiseuille", "hb", "dambreak"],
                     choices=["poiseuille", "hb", "dambreak"])
+    ap.add_argument("--poiseuille-across", nargs="*", type=int, metavar="N",
+                    help="particles across the Newtonian channel (default 20 30 40)")
     ap.add_argument("--threads", type=int, default=1, help="Numba threads (default 1)")
     args = ap.parse_args()
     numba.set_num_threads(max(1, min(args.threads, numba.config.NUMBA_NUM_THREADS)))
@@ -200,7 +207,7 @@ def main() -> None:
               "|---|---|---|---|---|---|")
     print(header, flush=True)
     t_all = time.perf_counter()
-    for label, run in plan(args.quick, args.cases):
+    for label, run in plan(args.quick, args.cases, args.poiseuille_across):
         try:
             for row in run():
                 print(fmt_row(row), flush=True)

@@ -39,6 +39,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from mudflow_cli.engine.cells import min_image
+
 from mudflow_cli.engine.kernel import kernel_shape, kernel_w
 
 WALL_EXTRAPOLATED = 0
@@ -82,10 +84,7 @@ def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, ki
             j = nbr[k]
             dx = x[w] - x[j]
             dy = y[w] - y[j]
-            if per_x:
-                dx -= lx * np.rint(dx / lx)
-            if per_y:
-                dy -= ly * np.rint(dy / ly)
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
             wk = kernel_w(math.sqrt(dx * dx + dy * dy), h)
             sw += wk
             sp += c2 * (rho[j] - rho0) * wk

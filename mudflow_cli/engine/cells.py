@@ -18,6 +18,16 @@ WALL = 1
 REMOVED = 2
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def min_image(dx, dy, per_x, per_y, lx, ly):
+    """Pair offset (dx, dy) under the minimum-image convention of the periodic directions."""
+    if per_x:
+        dx -= lx * np.rint(dx / lx)
+    if per_y:
+        dy -= ly * np.rint(dy / ly)
+    return dx, dy
+
+
 @njit(cache=True)
 def bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy):
     """Counting sort of live particles into cells. Returns (cell_start[ncx*ncy+1], order)."""
@@ -82,10 +92,7 @@ def _scan(i, x, y, kind, cell_start, order, xmin, ymin, cellx, celly, ncx, ncy,
                     continue
                 dx = xi - x[j]
                 dy = yi - y[j]
-                if per_x:
-                    dx -= lx * np.rint(dx / lx)
-                if per_y:
-                    dy -= ly * np.rint(dy / ly)
+                dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
                 if dx * dx + dy * dy < rc2:
                     if out.size > 0:
                         out[pos + count] = j

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mudflow_cli.engine.cells import FLUID
+from mudflow_cli.engine.cells import FLUID, min_image
 
 OK = 0
 NAN = 1
@@ -78,10 +78,7 @@ def max_displacement2(nf, kind, x, y, xb, yb, per_x, per_y, lx, ly):
             continue
         dx = x[i] - xb[i]
         dy = y[i] - yb[i]
-        if per_x:
-            dx -= lx * np.rint(dx / lx)
-        if per_y:
-            dy -= ly * np.rint(dy / ly)
+        dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
         d = dx * dx + dy * dy
         if d > m:
             m = d

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from mudflow_cli.engine.boundary import WALL_ADAMI, monaghan_kajtar_pair, wall_velocity
-from mudflow_cli.engine.cells import WALL
+from mudflow_cli.engine.cells import WALL, min_image
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
 from mudflow_cli.engine.kernel import kernel_f
 from mudflow_cli.engine.momentum import (CLEARY, MORRIS, STRESS, artificial_viscosity_pair,
@@ -62,10 +62,7 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
             j = nbr[k]
             dx = xi - x[j]
             dy = yi - y[j]
-            if per_x:
-                dx -= lx * np.rint(dx / lx)
-            if per_y:
-                dy -= ly * np.rint(dy / ly)
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
             r2 = dx * dx + dy * dy
             if r2 >= h2x4:                  # in the Verlet skin, outside the support
                 fcache[k] = 0.0
@@ -173,10 +170,7 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                 continue
             dx = xi - x[j]
             dy = yi - y[j]
-            if per_x:
-                dx -= lx * np.rint(dx / lx)
-            if per_y:
-                dy -= ly * np.rint(dy / ly)
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
             r2 = dx * dx + dy * dy
             mj = mass[j]
             if wall:
