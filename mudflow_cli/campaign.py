@@ -28,6 +28,8 @@ import xarray as xr
 from mudflow_cli import __version__
 from mudflow_cli.config.campaign import CampaignConfig, RunSpec
 from mudflow_cli.config.case import case_to_toml
+from mudflow_cli.errors import UserError
+from mudflow_cli.io.atomic import write_text_atomic
 
 RESULT_NAME = "result.nc"
 FAILED_NAME = "failed.json"
@@ -59,37 +61,36 @@ def run_dir(runs_dir: Path, run: RunSpec) -> Path:
 
 
 def run_state(runs_dir: Path, run: RunSpec) -> str:
-    """``"done"`` (result.nc with this case's hash), ``"failed"`` (failed.json, will be
-    retried) or ``"todo"``."""
+    """``"done"`` (result.nc with this case's hash, status ok or unstable: final), ``"failed"``
+    (a failed result.nc — crashed or interrupted — or failed.json: retried) or ``"todo"``."""
     d = run_dir(runs_dir, run)
-    if _result_matches(d / RESULT_NAME, run.sha256):
+    status = _result_status(d / RESULT_NAME, run.sha256)
+    if status in ("ok", "unstable"):
         return "done"
-    if (d / FAILED_NAME).is_file():
+    if status == "failed" or (d / FAILED_NAME).is_file():
         return "failed"
     return "todo"
 
 
-def _result_matches(path: Path, sha256: str) -> bool:
+def _result_status(path: Path, sha256: str) -> str | None:
+    """The status of a result file written for this hash, or None (absent, other case,
+    unreadable: e.g. truncated by hand, so it is recomputed)."""
     if not path.is_file():
-        return False
+        return None
     try:
         with xr.open_dataset(path, decode_times=False) as ds:   # header only
-            return ds.attrs.get("case_sha256") == sha256
-    except Exception:            # unreadable (e.g. truncated by hand): recompute it
-        return False
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+            if ds.attrs.get("case_sha256") != sha256:
+                return None
+            return str(ds.attrs.get("status"))
+    except Exception:
+        return None
 
 
 def prepare_run_dir(runs_dir: Path, run: RunSpec) -> Path:
     """Create the run directory and write its ``case.toml`` (the resolved case, verbatim)."""
     d = run_dir(runs_dir, run)
     d.mkdir(parents=True, exist_ok=True)
-    _write_text_atomic(d / CASE_NAME, case_to_toml(run.case))
+    write_text_atomic(d / CASE_NAME, case_to_toml(run.case))
     return d
 
 
@@ -135,7 +136,7 @@ def execute_run(run: RunSpec, directory: str) -> RunOutcome:
                   "status_reason": reason, "wall_time_s": time.perf_counter() - t0,
                   "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "traceback": traceback.format_exc()}
-        _write_text_atomic(failed, json.dumps(record, indent=2))
+        write_text_atomic(failed, json.dumps(record, indent=2))
     return RunOutcome(run.run_id, status, reason, time.perf_counter() - t0)
 
 
@@ -151,7 +152,11 @@ def _backend_context(backend: str, workers: int, scheduler: str | None):
         from distributed import Client, LocalCluster
 
         if scheduler:
-            client = Client(scheduler, set_as_default=False)
+            try:
+                client = Client(scheduler, set_as_default=False, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--scheduler: expected a reachable dask scheduler, got "
+                                f"{scheduler!r} ({type(exc).__name__}: {exc})") from None
             cluster = None
         else:                                  # no cluster given: a local one, one run per process
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -216,7 +221,7 @@ def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
     empty = dict(gauges=names, gauge_x=xs, times=np.zeros(0), depth=np.zeros((0, len(names))),
                  arrival=np.full(len(names), np.nan), steps=0, simulated_time=np.nan,
                  case_toml=case_to_toml(run.case))
-    if _result_matches(d / RESULT_NAME, run.sha256):
+    if _result_status(d / RESULT_NAME, run.sha256) is not None:
         ds = open_mudsph_dataset(d / RESULT_NAME)     # loaded, file closed
         a = ds.attrs
         return _Row(gauges=[str(g) for g in ds["gauge"].values],

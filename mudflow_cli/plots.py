@@ -21,14 +21,18 @@ from mpl_toolkits.axes_grid1 import make_axes_locatable  # noqa: E402
 
 from mudflow_cli import scoring  # noqa: E402
 from mudflow_cli.errors import UserError  # noqa: E402
+from mudflow_cli.io.atomic import atomic_target  # noqa: E402
 
 PRESSURE_LEVELS = 10
 
 
 def _save(fig, path) -> None:
+    """PNG written atomically (io/atomic.py); the output folder must be a folder."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120, bbox_inches="tight")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise UserError(f"{path.parent}: expected a folder for the figures, got a file")
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
 
 

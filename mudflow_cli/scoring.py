@@ -138,8 +138,9 @@ def observations_from_file(obs, path: str) -> ScoreObservations:
 
 def find_run(ds: xr.Dataset, ref: str, *, option: str = "--reference",
              base_values: Mapping[str, float] | None = None) -> int:
-    """Index of the run named by ``ref``: an exact run_id, else a decimal index (0-based),
-    else a unique run_id prefix; ``"nominal"`` selects `nominal_run`. UserError otherwise."""
+    """Index of the run named by ``ref``: an exact run_id, else the name of a variant that only
+    one run has (e.g. ``sim10`` in the Table 2 campaign), else a decimal index (0-based), else a
+    unique run_id prefix; ``"nominal"`` selects `nominal_run`. UserError otherwise."""
     return _find_run(ds, ref, option, base_values)[0]
 
 
@@ -154,6 +155,10 @@ def _find_run(ds, ref, option, base_values) -> tuple[int, str]:
         return _nominal(ds, option, base_values)
     if ref in ids:
         return ids.index(ref), "reference run"
+    if "variant" in ds.coords:
+        named = [i for i, v in enumerate(ds["variant"].values.tolist()) if str(v) == ref]
+        if len(named) == 1:
+            return named[0], f"reference run (variant {ref})"
     if ref.isdigit():
         i = int(ref)
         if i < len(ids):
@@ -165,8 +170,8 @@ def _find_run(ds, ref, option, base_values) -> tuple[int, str]:
         shown = ", ".join(ids[i][:SHORT_ID + 4] for i in matches[:6])
         raise UserError(f"{option}: expected a unique run_id prefix, got {ref!r} "
                         f"which matches {len(matches)} runs ({shown})")
-    raise UserError(f"{option}: expected a run_id, a unique prefix of one, an index "
-                    f"0..{len(ids) - 1} or 'nominal', got {ref!r} (no such run)")
+    raise UserError(f"{option}: expected a run_id, a unique prefix of one, a variant name, an "
+                    f"index 0..{len(ids) - 1} or 'nominal', got {ref!r} (no such run)")
 
 
 def nominal_run(ds: xr.Dataset, *, option: str = "--reference",

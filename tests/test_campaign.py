@@ -350,9 +350,10 @@ def fake_arrivals(case) -> np.ndarray:
 class FakeRunner:
     """Writes a real run dataset (io.netcdf) whose numbers are a function of the case."""
 
-    def __init__(self, raise_for=(), unstable_for=(), interrupt_after=None):
+    def __init__(self, raise_for=(), unstable_for=(), interrupt_after=None, failed_for=()):
         self.calls: list[str] = []
         self.raise_for, self.unstable_for = set(raise_for), set(unstable_for)
+        self.failed_for = set(failed_for)
         self.interrupt_after = interrupt_after
 
     def __call__(self, case, out_path, threads, progress=None):
@@ -370,11 +371,13 @@ class FakeRunner:
         times = np.arange(0.0, case.run.end_time + 1e-12, case.gauge_settings.interval)
         depths = np.clip(times[:, None] - arrival[None, :], 0.0, None) * 0.1
         unstable = sha[:16] in self.unstable_for
+        failed = sha[:16] in self.failed_for            # e.g. a worker hit by Ctrl-C
         record = RunRecord(
             gauge_names=[g.name for g in case.gauges], gauge_x=np.array([g.x for g in case.gauges]),
             times=times, depths=depths, arrival_time=arrival, threshold=0.005,
-            status="unstable" if unstable else "ok",
-            status_reason="density out of band at t = 0.1 s" if unstable else "",
+            status="unstable" if unstable else "failed" if failed else "ok",
+            status_reason=("density out of band at t = 0.1 s" if unstable
+                           else "interrupted at t = 0.1 s" if failed else ""),
             fluid_particles=10, wall_particles=5, steps=len(times), simulated_time=float(times[-1]),
             wall_time=0.01, dp=case.numerics.dp, smoothing_length=1.5 * case.numerics.dp,
             sound_speed=5.0)
@@ -562,6 +565,26 @@ def test_failed_and_unstable_runs_are_recorded_and_do_not_stop_the_others(tmp_pa
     assert not (runs_dir / bad / "failed.json").exists()
     assert {k: v for k, v in stats(runs_dir).items() if k != bad} == before
     assert xr.load_dataset(out)["status"].values.tolist().count("ok") == 5
+
+
+def test_a_run_written_as_failed_is_retried_not_taken_as_done(tmp_path, fake_runner):
+    # an interrupted worker writes its partial result under the right hash with status "failed"
+    path = write_campaign(tmp_path, HB)
+    out = tmp_path / "hb.nc"
+    cfg = load_campaign(path)
+    cut = cfg.runs[2].run_id
+    fake_runner(failed_for={cut})
+    assert run_sweep(path, output=out) == 1
+    ds = xr.load_dataset(out)
+    reason = dict(zip(ds["run_id"].values, ds["status_reason"].values))
+    assert reason[cut] == "interrupted at t = 0.1 s"
+    runs_dir = tmp_path / "runs" / "hb"
+    assert camp.run_state(runs_dir, cfg.runs[2]) == "failed"
+    assert [r.run_id for r in camp.pending_runs(cfg, runs_dir)] == [cut]
+    again = fake_runner()
+    assert run_sweep(path, output=out) == 0
+    assert again.calls == [cut]
+    assert camp.run_state(runs_dir, cfg.runs[2]) == "done"
 
 
 def test_dry_run_lists_every_run_and_its_state_and_runs_nothing(tmp_path, fake_runner, capsys):

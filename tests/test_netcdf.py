@@ -16,7 +16,7 @@ import xarray as xr
 
 import mudflow_cli
 from mudflow_cli.errors import UserError
-from mudflow_cli.io import netcdf
+from mudflow_cli.io import atomic, netcdf
 from mudflow_cli.io.netcdf import build_run_dataset, open_mudsph_dataset, write_netcdf_atomic
 from mudflow_cli.io.snapshots import write_vtu_series
 from mudflow_cli.records import RunRecord, Snapshot
@@ -202,8 +202,9 @@ def _half_writer(ds, path):
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     monkeypatch.setattr(netcdf, "_write_file", _half_writer)
-    with pytest.raises(OSError):
+    with pytest.raises(UserError) as info:          # one line naming the file, no traceback
         write_netcdf_atomic(build(), tmp_path / "run.nc")
+    assert info.value.lines == [f"{tmp_path / 'run.nc'}: cannot write: No space left on device"]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -221,10 +222,10 @@ def test_failed_write_keeps_existing_file(tmp_path, monkeypatch):
             def failure_fsync(p, directory=False):
                 raise OSError(5, "Input/output error")
 
-            monkeypatch.setattr(netcdf, "_fsync_path", failure_fsync)
+            monkeypatch.setattr(atomic, "_fsync", failure_fsync)
         else:
             monkeypatch.setattr(netcdf, "_write_file", failure)
-        with pytest.raises(OSError):
+        with pytest.raises(UserError):
             write_netcdf_atomic(build(rec), path)
         assert path.read_bytes() == before
         assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc"]

@@ -131,7 +131,7 @@ def test_an_interrupted_run_writes_what_it_has_with_its_reason(tmp_path):
     time.sleep(6.0)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
-    assert p.returncode == 1, stderr
+    assert p.returncode == 130, stderr
     assert "Traceback" not in stderr
     ds = xr.open_dataset(out)
     assert ds.attrs["status"] == "failed" and "interrupted" in ds.attrs["status_reason"]

@@ -309,6 +309,17 @@ def test_score_command_nominal_reads_base_case(tmp_path, io_modules, monkeypatch
     assert "base case" in capsys.readouterr().out
 
 
+def test_reference_by_variant_name():
+    names = [f"sim{i:02d}" for i in range(9)]
+    ds = make_campaign(variants=names)
+    assert scoring.find_run(ds, "sim04") == 4
+    scored = scoring.score_dataset(ds, scoring.observations_from_reference(ds, "sim04"))
+    assert scored["performance_index_mean"].values[4] == 1.0
+    # a variant name shared by several runs (a grid x variants campaign) is not a reference
+    with pytest.raises(UserError, match="no such run"):
+        scoring.find_run(make_campaign(variants=["a", "b"] * 4 + ["c"]), "a")
+
+
 def test_find_run_errors():
     ds = make_campaign()
     ids = [str(v) for v in ds["run_id"].values]

@@ -14,6 +14,7 @@ from rich.text import Text
 
 from mudflow_cli.config.case import CaseConfig, load_case
 from mudflow_cli.errors import UserError
+from mudflow_cli.io.atomic import check_writable
 
 
 def run(
@@ -48,7 +49,9 @@ def run(
 
     print_run_summary(ds, out_path, Console(file=sys.stdout))
     if ds.attrs.get("status") != "ok":
-        raise typer.Exit(1)
+        # Ctrl-C: the partial result is written; the conventional 130 tells the shell why
+        interrupted = str(ds.attrs.get("status_reason", "")).startswith("interrupted")
+        raise typer.Exit(130 if interrupted else 1)
 
 
 def default_output(case: CaseConfig) -> Path:
@@ -57,12 +60,8 @@ def default_output(case: CaseConfig) -> Path:
 
 
 def _prepare_output(path: Path) -> None:
-    if path.is_dir():
-        raise UserError(f"{path}: expected an output file name, got a directory")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot create the output folder: {exc.strerror or exc}") from None
+    """Fail before the run, not after it, if the output cannot be written."""
+    check_writable(path)
 
 
 def print_run_summary(ds, out_path: Path, console: Console) -> None:

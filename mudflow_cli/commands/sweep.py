@@ -21,6 +21,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from mudflow_cli.errors import UserError
+from mudflow_cli.io.atomic import check_writable
 
 BACKENDS = ("loky", "dask")
 
@@ -62,6 +63,7 @@ def sweep(
         _print_plan(cfg, rdir)
         return
 
+    check_writable(out)                 # a bad -o is found now, not after every run has finished
     todo = camp.pending_runs(cfg, rdir)
     err.print(f"{cfg.name}: {len(cfg.runs)} runs, {len(cfg.runs) - len(todo)} already done, "
               f"{len(todo)} to run ({backend}) in {rdir}")

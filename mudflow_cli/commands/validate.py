@@ -50,6 +50,14 @@ def observations_summary(obs: Observations) -> str:
     )
 
 
+_WALL_VELOCITY = {
+    "extrapolated": "v_b = -theta v_f, theta_max = {:g} (eq. 10 as printed)",
+    "morris1997": "v_f - v_b = theta v_f, theta_max = {:g} (Morris et al. 1997)",
+    "adami": "v_b = -(kernel mean of the fluid velocity) (Adami et al. 2012)",
+    "zero": "v_b = 0",
+}
+
+
 def case_summary(case: CaseConfig) -> str:
     """One paragraph: material, geometry, gauges, numerics, initial time-step limits, hash."""
     m, g, n = case.material, case.geometry, case.numerics
@@ -63,15 +71,18 @@ def case_summary(case: CaseConfig) -> str:
     h = n.smoothing_ratio * n.dp
     c = math.sqrt(g.gravity * g.gate_height) / n.mach  # eq. 7 with H = gate_height
     dt_acoustic = n.cfl * h / c  # at rest: |v|max = 0
-    dt_viscous = n.viscous_cfl * m.density * h * h / cap  # eta = cap at rest
-    density = "eq. 9 (Rusanov x %g)" % n.rusanov_coefficient if n.density_diffusion == "rusanov" else "eq. 3"
+    # eta = cap at rest; eq. 4 runs at a third of the viscous limit (engine/integrate.py)
+    dt_viscous = n.viscous_cfl * m.density * h * h / cap / (3.0 if n.momentum == "cleary" else 1.0)
+    density = "eq. 3"
+    if n.density_diffusion == "rusanov":
+        density = "eq. 9 (Rusanov x %g%s)" % (
+            n.rusanov_coefficient, ", hydrostatic part discounted" if n.rusanov_hydrostatic else "")
     av = n.artificial_viscosity
     art = "off" if av.alpha == 0 and av.beta == 0 else f"alpha = {av.alpha:g}, beta = {av.beta:g} (eq. 8)"
     if n.boundary == "morris":
-        vb = f"v_b = -theta v_f, theta_max = {n.theta_max:g} (eq. 10)" if n.wall_velocity == "extrapolated" else "v_b = 0"
-        walls = f"Morris wall particles with {vb}"
+        walls = f"Morris wall particles with {_WALL_VELOCITY[n.wall_velocity].format(n.theta_max)}"
     else:
-        walls = "Monaghan-Kajtar boundary forces"
+        walls = f"Monaghan-Kajtar boundary forces (K = {n.monaghan_strength:g} g H)"
     text = (
         f"Case {case.case.name}: Herschel-Bulkley mud (eq. 2) rho0 = {m.density:g} kg/m3, tau_c = {m.yield_stress:g} Pa, "
         f"K = {m.consistency:g} Pa s^n, n = {m.flow_index:.4g}, B = {m.regularization:g} s, viscosity cap "

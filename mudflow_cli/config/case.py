@@ -214,6 +214,20 @@ class CaseConfig(TomlModel):
                     self.numerics.dp,
                 )
             )
+        length = geo.reservoir_length_along_bed()
+        if length is not None and length < 4 * self.numerics.dp:
+            problems.append(
+                (
+                    ("geometry", "reservoir_length"),
+                    f"expected a reservoir at least 4 dp = {4 * self.numerics.dp:g} m long",
+                    geo.reservoir_length,
+                )
+            )
+        if geo.flume_length < 4 * self.numerics.dp:
+            problems.append(
+                (("geometry", "flume_length"), f"expected at least 4 dp = {4 * self.numerics.dp:g} m",
+                 geo.flume_length)
+            )
         if self.output.vtu and self.output.snapshot_interval == 0:
             problems.append(
                 (("output", "vtu"), "expected false when output.snapshot_interval = 0 (no snapshots to write)", True)

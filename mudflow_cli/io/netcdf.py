@@ -19,6 +19,7 @@ import xarray as xr
 
 from mudflow_cli import __version__
 from mudflow_cli.errors import UserError
+from mudflow_cli.io.atomic import atomic_target
 from mudflow_cli.records import RunRecord, Snapshot
 
 __all__ = ["build_run_dataset", "write_netcdf_atomic", "open_mudsph_dataset", "PARTICLE_FIELDS"]
@@ -229,42 +230,15 @@ def _write_file(ds: xr.Dataset, path: Path) -> None:
     ds.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=_default_encoding(ds))
 
 
-def _fsync_path(path: Path, directory: bool = False) -> None:
-    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if directory else 0)
-    fd = os.open(path, flags)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def write_netcdf_atomic(ds: xr.Dataset, path) -> Path:
-    """Write ds to path atomically: temp file ``.<name>.tmp-<pid>`` beside it, fsync, os.replace.
+    """Write ds to path atomically (io/atomic.py: temp file beside it, fsync, os.replace).
 
     A reader (or a resuming campaign) sees either the old file or the complete new one, never a
-    partial file. On any exception the temp file is removed and the exception re-raised.
-    Parent directories are created. Returns the final path.
+    partial file. Parent directories are created. Returns the final path.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    try:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_target(path) as tmp:
         _write_file(ds, tmp)
-        _fsync_path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        raise
-    try:
-        _fsync_path(path.parent, directory=True)
-    except OSError:  # some filesystems cannot fsync a directory; the rename is done anyway
-        pass
-    return path
+    return Path(path)
 
 
 def open_mudsph_dataset(path) -> xr.Dataset:

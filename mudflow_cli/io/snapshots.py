@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from mudflow_cli.io.atomic import write_text_atomic
 from mudflow_cli.records import Snapshot
 
 __all__ = ["write_vtu_series", "vtu_text", "pvd_text", "VTK_VERTEX"]
@@ -97,22 +98,6 @@ def pvd_text(entries: list[tuple[float, str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    try:
-        with open(tmp, "w", encoding="ascii") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def write_vtu_series(snapshots: list[Snapshot], directory, stem: str) -> Path:
     """Write ``<stem>_NNNNN.vtu`` per snapshot and ``<stem>.pvd`` into directory; return the .pvd path.
 
@@ -123,8 +108,13 @@ def write_vtu_series(snapshots: list[Snapshot], directory, stem: str) -> Path:
     entries = []
     for i, snap in enumerate(snapshots):
         name = f"{stem}_{i:05d}.vtu"
-        _write_text_atomic(directory / name, vtu_text(snap))
+        write_text_atomic(directory / name, vtu_text(snap), encoding="ascii")
         entries.append((float(snap.time), name))
     pvd = directory / f"{stem}.pvd"
-    _write_text_atomic(pvd, pvd_text(entries))
+    write_text_atomic(pvd, pvd_text(entries), encoding="ascii")
+    # files of an earlier, longer series would otherwise linger beside the new index
+    listed = {name for _, name in entries}
+    for old in directory.glob(f"{stem}_[0-9][0-9][0-9][0-9][0-9].vtu"):
+        if old.name not in listed:
+            old.unlink()
     return pvd
