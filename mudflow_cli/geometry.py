@@ -3,9 +3,11 @@
 Frame: x along the bed (downstream positive, gate at x = 0, reservoir at x < 0), y normal to the
 bed (bed surface y = 0). Global elevation of a point: z = -x sin(theta) + y cos(theta).
 
-- "wedge" reservoir: fluid with x <= 0, y >= 0 under the horizontal free surface
-  z = gate_height (the vertical material height at the gate), back to where that surface meets the
-  bed, x = -gate_height / sin(theta), or to x = -reservoir_length if that is shorter.
+- "wedge" reservoir: fluid on the bed (y >= 0) behind a vertical gate through the bed point x = 0
+  (global X = x cos(theta) + y sin(theta) <= 0), under the horizontal free surface z = gate_height
+  (the vertical material height at the gate), back to where that surface meets the bed,
+  x = -gate_height / sin(theta), or to x = -reservoir_length if that is shorter. On the 21 % slope
+  this is DESIGN.md's wedge: 0.667 m long horizontally, 0.0467 m^2 per metre of width.
 - "box" reservoir: -reservoir_length <= x <= 0, 0 <= y <= gate_height (normal to the bed).
 - Fluid on a cell-centred square lattice of spacing dp; density from the hydrostatic pressure and
   eq. 7, rho = rho0 + p / c^2, so the column starts at rest; mass = rho dp^2.
@@ -63,7 +65,8 @@ def fluid_particles(case, dp):
         top = H / math.cos(theta)                 # depth normal to the bed at the gate
         x, y = _lattice(-length, 0.0, 0.0, top, dp)
         z = -x * math.sin(theta) + y * math.cos(theta)
-        keep = z <= H
+        horizontal = x * math.cos(theta) + y * math.sin(theta)      # global X, gate at X = 0
+        keep = (z <= H) & (horizontal <= 0.0)
         x, y, z = x[keep], y[keep], z[keep]
         p = case.material.density * g.gravity * (H - z)
     else:
