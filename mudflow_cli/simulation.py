@@ -44,11 +44,12 @@ def engine_options(case, flume) -> EngineOptions:
 
 
 def _snapshot(engine: Engine) -> Snapshot:
-    nf = engine.nf
-    live = engine.live
+    """Fluid particles in their input order (the engine renumbers them), NaN once removed."""
+    removed = ~engine.input_order(engine.live)
+
     def masked(a):
-        out = np.array(a[:nf], dtype=np.float64)
-        out[~live] = np.nan
+        out = engine.input_order(np.asarray(a, dtype=np.float64))
+        out[removed] = np.nan
         return out
     return Snapshot(time=engine.time, x=masked(engine.x), y=masked(engine.y),
                     u=masked(engine.u), v=masked(engine.v), pressure=masked(engine.pressure()),

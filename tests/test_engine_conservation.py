@@ -43,7 +43,7 @@ def test_total_momentum_conserved_to_round_off(momentum):
     p1 = np.array([np.sum(e.mass * e.u), np.sum(e.mass * e.v)])
     assert np.all(np.abs(p1 - p0) < 1e-12 * scale)
     # and the flow really changed (the forces are not all zero)
-    assert np.max(np.abs(e.u - parts.u)) > 1e-3
+    assert np.max(np.abs(e.input_order(e.u) - parts.u)) > 1e-3
     # mass is carried by particles: exactly constant
     assert np.sum(e.mass) == np.sum(parts.mass)
 

@@ -78,13 +78,14 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
                              periodic_x=(0.0, 12 * dp))
     engine = Engine(parts, opts)
     near_wall = np.minimum(y, L - y) < 3 * dp           # three layers next to each wall
-    assert np.allclose(engine.ax[:nf][near_wall], F, rtol=0, atol=1e-9 * 0.1 * nu / dp)
+    ax = engine.input_order(engine.ax)
+    assert np.allclose(ax[near_wall], F, rtol=0, atol=1e-9 * 0.1 * nu / dp)
     # eq. 10 as printed (v_b = -theta v_f) brakes the first layer: not a linear continuation
     printed = Engine(parts, newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0,
                                               momentum="morris", theta_max=1e9,
                                               periodic_x=(0.0, 12 * dp)))
     first = np.minimum(y, L - y) < dp
-    assert np.all(printed.ax[:nf][first] < F - 0.01 * nu * 0.1 / dp)
+    assert np.all(printed.input_order(printed.ax)[first] < F - 0.01 * nu * 0.1 / dp)
 
 
 # -- hydrostatic column --------------------------------------------------------------------------
@@ -146,12 +147,13 @@ def test_herschel_bulkley_poiseuille_with_plug():
                          wall_velocity="adami", periodic_x=(0.0, 12 * dp))
     engine = Engine(parts, opts)
     advance_to(engine, 0.12)                             # ~ 15 viscous relaxation times
-    u = engine.u[:nf]
+    u = engine.input_order(engine.u)
+    eta = engine.input_order(engine.eta)
     exact = hb_regularised_profile(s, **HB, B=B, eta_cap=cap)
     assert rel_l2(u, exact) <= 0.03
     # plug: the centre moves as a block at the plug speed, with the viscosity at its cap
     y0 = HB["tau_c"] / (rho * HB["F"])
     core = np.abs(y - H) < y0 / 4
-    assert np.all(engine.eta[:nf][core] == cap)
+    assert np.all(eta[core] == cap)
     assert np.ptp(u[core]) < 0.01 * exact.max()
     assert np.mean(u[core]) == pytest.approx(exact.max(), rel=0.03)

@@ -133,6 +133,7 @@ class Engine:
         self.irho = np.zeros(n)
         self.prho2 = np.zeros(n)
         self.support = np.ones(n)
+        self.ids = np.arange(self.nf)                # input index of the particle in each slot
         self.xs = self.x.copy()
         self.ys = self.y.copy()
         self.us = self.u.copy()
@@ -164,9 +165,39 @@ class Engine:
         lo = float(coord[live].min()) - 1e-9
         return lo, rc, int((float(coord[live].max()) - lo) // rc) + 1
 
+    _FLUID_ARRAYS = ("x", "y", "u", "v", "rho", "mass", "kind", "ax", "ay", "drho", "eta", "txx",
+                     "txy", "tyy", "xs", "ys", "us", "vs", "rhos", "support", "ids")
+
+    def _sort_fluid(self, x, y, xmin, cellx, ncx, ymin, celly, ncy):
+        """Renumber the fluid particles in cell order (column by column, as the initial lattice):
+        neighbours then sit close in memory, which keeps the pair loops fast as the flow deforms
+        (a shuffled order costs a third of the throughput). `ids` keeps each slot's input index."""
+        nf = self.nf
+        d = self.o.dp                       # bins of one spacing: the initial lattice's order
+        nbx = int((ncx * cellx) // d) + 1
+        nby = int((ncy * celly) // d) + 1
+        cx = np.clip(((x[:nf] - xmin) / d).astype(np.int64), 0, nbx - 1)
+        cy = np.clip(((y[:nf] - ymin) / d).astype(np.int64), 0, nby - 1)
+        key = np.where(self.kind[:nf] == cells.FLUID, cx * nby + cy, nbx * nby)
+        perm = np.argsort(key, kind="stable")
+        if np.array_equal(perm, np.arange(nf)):
+            return
+        for name in self._FLUID_ARRAYS:
+            a = getattr(self, name)
+            a[:nf] = a[:nf][perm]
+
+    def input_order(self, a: np.ndarray) -> np.ndarray:
+        """A per-fluid-particle array (slot order) back in the order the particles were given."""
+        out = np.empty_like(a[: self.nf])
+        out[self.ids] = a[: self.nf]
+        return out
+
     def _build_lists(self, x, y):
         t0 = time.perf_counter()
         live = self.kind != cells.REMOVED
+        xmin, cellx, ncx = self._axis(self.per_x, self.x0, self.lx, x, live)
+        ymin, celly, ncy = self._axis(self.per_y, self.y0, self.ly, y, live)
+        self._sort_fluid(x, y, xmin, cellx, ncx, ymin, celly, ncy)
         fluid = np.flatnonzero(self.kind[: self.nf] == cells.FLUID)
         if self.boundary == rates.BOUNDARY_MORRIS:
             walls = np.arange(self.nf, self.n)
@@ -174,8 +205,6 @@ class Engine:
             walls = np.empty(0, np.int64)
         self.n_fluid_targets = fluid.size
         self.targets = np.concatenate([fluid, walls]).astype(np.int64)
-        xmin, cellx, ncx = self._axis(self.per_x, self.x0, self.lx, x, live)
-        ymin, celly, ncy = self._axis(self.per_y, self.y0, self.ly, y, live)
         self.start, self.nbr = cells.build_neighbour_lists(
             self.targets, x, y, self.kind, xmin, ymin, cellx, celly, ncx, ncy,
             self.per_x, self.per_y, self.lx, self.ly, self.rc)
@@ -263,7 +292,7 @@ class Engine:
         if code != integrate.OK:
             self.status = "unstable"
             self.status_reason = (
-                f"{STATUS_TEXT[code]}: fluid particle {idx} at x = {self.x[idx]:.4g} m, "
+                f"{STATUS_TEXT[code]}: fluid particle {self.ids[idx]} at x = {self.x[idx]:.4g} m, "
                 f"y = {self.y[idx]:.4g} m, rho = {self.rho[idx]:.5g} kg/m3, "
                 f"t = {self.time:.6g} s, step {self.steps}")
             return False
@@ -277,7 +306,7 @@ class Engine:
     # -- read-outs ----------------------------------------------------------------------------
     @property
     def live(self) -> np.ndarray:
-        """Boolean mask of live fluid particles, shape (n_fluid,)."""
+        """Boolean mask of live fluid particles, shape (n_fluid,), slot order (as x, y, ...)."""
         return self.kind[: self.nf] == cells.FLUID
 
     def pressure(self) -> np.ndarray:
