@@ -56,7 +56,7 @@ interval = 0.01
 dp = {dp}
 [run]
 end_time = {end_time}
-stop_after_last_arrival = 0.05
+stop_after_last_arrival = {end_time}
 threads = 1
 """
 
@@ -77,10 +77,12 @@ print(json.dumps({"import_s": t1 - t0, "first_run_s": t2 - t1, "second_run_s": t
 
 def write_campaign(root: Path, runs: int, dp: float, end_time: float) -> Path:
     (root / "base.toml").write_text(CASE.replace("{dp}", repr(dp)).replace("{end_time}", repr(end_time)))
-    values = [round(13.3 + i * (24.7 - 13.3) / max(runs - 1, 1), 6) for i in range(runs)]
+    # runs of equal cost (the gauge threshold does not change the flow), so that the speed-up
+    # measures the parallel efficiency and not the load balance of unequal runs
+    values = [round(0.004 + 0.0005 * i, 6) for i in range(runs)]
     (root / "bench.toml").write_text(
         '[campaign]\nname = "bench"\nbase = "base.toml"\n'
-        f'[grid]\n"material.yield_stress" = {values!r}\n')
+        f'[grid]\n"gauge_settings.threshold" = {values!r}\n')
     return root / "bench.toml"
 
 
@@ -107,7 +109,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=4, help="grid points (runs per sweep)")
     ap.add_argument("--dp", type=float, default=0.01, help="particle spacing, m")
-    ap.add_argument("--end-time", type=float, default=0.3, help="simulated time per run, s")
+    ap.add_argument("--end-time", type=float, default=0.3,
+                    help="simulated time per run, s (runs go on that long after the last arrival)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="mudsph-bench-") as tmp:
         root = Path(tmp)

@@ -57,19 +57,29 @@ def main():
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--momentum", nargs="*", default=["morris", "cleary", "stress"])
     ap.add_argument("--threads", nargs="*", type=int, default=[1, 2])
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="measurements per setting; the best and the median are reported (this "
+                         "VM's speed varies by up to 40 %% from one second to the next)")
     args = ap.parse_args()
     print(f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads available")
     for mom in args.momentum:
         case = load_case(args.case, {"numerics.dp": args.dp, "numerics.momentum": mom})
-        base = None
+        best = {}
+        runs = {th: [] for th in args.threads}
+        for _ in range(args.repeat):                  # interleaved, so drifts hit all settings
+            for th in args.threads:
+                runs[th].append(measure(case, th, args.steps, args.warmup))
         for th in args.threads:
-            r = measure(case, th, args.steps, args.warmup)
-            base = base or r["pps"]
+            rs = sorted(runs[th], key=lambda r: r["pps"])
+            r = rs[-1]
+            best[th] = r["pps"]
+            median = rs[len(rs) // 2]["pps"]
             split = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["split"].items())
             print(f"{mom:7s} threads={th} fluid={r['fluid']} walls={r['walls']} "
-                  f"dt={r['dt']:.3g} s  {r['pps'] / 1e6:.3f} M fluid-particle-steps/s "
-                  f"(x{r['pps'] / base:.2f})  list rebuilt every {r['rebuild_every']:.0f} steps"
-                  f"\n        split: {split}", flush=True)
+                  f"dt={r['dt']:.3g} s  best {r['pps'] / 1e6:.3f}, median {median / 1e6:.3f} "
+                  f"M fluid-particle-steps/s (best x{r['pps'] / best[args.threads[0]]:.2f})  "
+                  f"list rebuilt every {r['rebuild_every']:.0f} steps\n        split: {split}",
+                  flush=True)
 
 
 if __name__ == "__main__":
