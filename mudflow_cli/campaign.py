@@ -37,14 +37,15 @@ CASE_NAME = "case.toml"
 
 # units of keys commonly swept (CASE-FORMAT.md); other grid coordinates get units "1"/none
 KEY_UNITS = {
-    "material.density": "kg m-3", "material.yield_stress": "Pa",
+    "material.density": "kg/m3", "material.yield_stress": "Pa",
     "material.consistency": "Pa s^n", "material.flow_index": "1",
     "material.regularization": "s", "material.max_viscosity": "Pa s",
-    "geometry.slope": "1", "geometry.gravity": "m s-2", "geometry.gate_height": "m",
+    "geometry.slope": "1", "geometry.gravity": "m/s2", "geometry.gate_height": "m",
     "geometry.reservoir_length": "m", "geometry.flume_length": "m",
     "gauge_settings.threshold": "m", "gauge_settings.interval": "s",
     "numerics.dp": "m", "numerics.smoothing_ratio": "1", "numerics.mach": "1",
-    "numerics.theta_max": "1", "numerics.cfl": "1", "run.end_time": "s",
+    "numerics.theta_max": "1", "numerics.cfl": "1", "numerics.viscous_cfl": "1",
+    "numerics.rusanov_coefficient": "1", "numerics.monaghan_strength": "1", "run.end_time": "s",
 }
 
 

@@ -11,8 +11,8 @@ from mudflow_cli.engine.kernel import kernel_dwdr, kernel_f, kernel_shape, kerne
 
 def test_normalisation_by_quadrature():
     h = 0.37
-    total, _ = quad(lambda r: 2 * math.pi * r * kernel_w(r, h), 0.0, 2 * h, limit=200, epsabs=1e-14,
-                    epsrel=1e-14)
+    total, _ = quad(lambda r: 2 * math.pi * r * kernel_w(r, h), 0.0, 2 * h, limit=200, epsabs=1e-13,
+                    epsrel=1e-13)
     assert total == pytest.approx(1.0, abs=1e-12)
 
 

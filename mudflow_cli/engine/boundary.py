@@ -39,6 +39,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from mudflow_cli.engine.flags import FASTMATH
+
 from mudflow_cli.engine.cells import min_image
 
 from mudflow_cli.engine.kernel import kernel_shape, kernel_w
@@ -49,7 +51,7 @@ WALL_MORRIS1997 = 2
 WALL_ADAMI = 3
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
     """Velocity a wall particle shows fluid particle f in viscous terms (eq. 10)."""
     if mode == WALL_ZERO:
@@ -67,7 +69,7 @@ def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
     return -theta * uf, -theta * vf
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, kind, rho0, c2,
                        gx, gy, h, per_x, per_y, lx, ly, p_wall, rho_wall, u_wall, v_wall):
     """Adami et al. (2012) pressure (and eq. 7 density) of every wall target, and the mirrored
@@ -105,7 +107,7 @@ def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, ki
         rho_wall[w] = rho0 + p / c2
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def monaghan_kajtar_pair(k_over_beta, m_i, m_k, dx, dy, r2, h):
     """Monaghan–Kajtar repulsion on fluid i from boundary particle k [m/s^2]."""
     if r2 <= 0.0:

@@ -13,12 +13,14 @@ minimum-image convention and wrap the cell index.
 import numpy as np
 from numba import njit, prange
 
+from mudflow_cli.engine.flags import FASTMATH
+
 FLUID = 0
 WALL = 1
 REMOVED = 2
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def min_image(dx, dy, per_x, per_y, lx, ly):
     """Pair offset (dx, dy) under the minimum-image convention of the periodic directions."""
     if per_x:
@@ -58,7 +60,7 @@ def bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy):
     return counts, order
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _scan(i, x, y, kind, cell_start, order, xmin, ymin, cellx, celly, ncx, ncy,
           per_x, per_y, lx, ly, rc2, out, pos):
     """Neighbours of particle i within sqrt(rc2); writes them at out[pos:] if out.size > 0.

@@ -14,14 +14,16 @@ as printed, eq. 9 diffuses the hydrostatic density gradient itself wherever the 
 
 from numba import njit
 
+from mudflow_cli.engine.flags import FASTMATH
 
-@njit(cache=True, fastmath=True, inline="always")
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def continuity_pair(m_j, vxij, vyij, dx, dy, f):
     """eq. 3 pair term [kg/m^3/s]."""
     return m_j * f * (vxij * dx + vyij * dy)
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def rusanov_pair(vol_j, rho_i, rho_j, c, r, f, hydro):
     """eq. 9 pair term (without the user coefficient) [kg/m^3/s], vol_j = m_j / rho_j; `hydro`
     is the hydrostatic density difference rho0 (g . r_ij) / c^2 to discount (0 as printed)."""

@@ -21,7 +21,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mudflow_cli.engine.cells import FLUID, min_image
+from mudflow_cli.engine.flags import FASTMATH
+
+from mudflow_cli.engine.cells import FLUID, REMOVED, min_image
 
 OK = 0
 NAN = 1
@@ -29,7 +31,7 @@ DENSITY = 2
 LEAK = 3
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos):
     """Half drift of positions and density; the viscous terms see v^n (us = u)."""
     half = 0.5 * dt
@@ -43,7 +45,7 @@ def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos)
         rhos[i] = rho[i] + half * drho[i]
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, x, y):
     """Full kick of velocity and density, second half drift of positions (in place)."""
     half = 0.5 * dt
@@ -127,7 +129,7 @@ def outflow_and_check(nf, kind, x, y, u, v, rho, outflow_x, leak_xmin, leak_xmax
         if kind[i] != FLUID:
             continue
         if x[i] > outflow_x:
-            kind[i] = 2
+            kind[i] = REMOVED
             removed += 1
     for i in range(nf):
         if kind[i] != FLUID:

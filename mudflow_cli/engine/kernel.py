@@ -10,32 +10,28 @@ import math
 
 from numba import njit
 
+from mudflow_cli.engine.flags import FASTMATH
+
 _NORM = 9.0 / (4.0 * math.pi)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def kernel_shape(q):
+    """Dimensionless Wendland C4 shape w(q), 1 at q = 0, 0 for q >= 2 (Monaghan–Kajtar Phi)."""
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    t2 = t * t
+    return t2 * t2 * t2 * (35.0 / 12.0 * q * q + 3.0 * q + 1.0)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def kernel_w(r, h):
-    """W(r, h) [1/m^2] (Wendland C4, 2D)."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    t = 1.0 - 0.5 * q
-    t2 = t * t
-    return _NORM / (h * h) * t2 * t2 * t2 * (35.0 / 12.0 * q * q + 3.0 * q + 1.0)
+    """W(r, h) = 9/(4 pi h^2) w(r/h) [1/m^2] (Wendland C4, 2D)."""
+    return _NORM / (h * h) * kernel_shape(r / h)
 
 
-@njit(cache=True, fastmath=True)
-def kernel_dwdr(r, h):
-    """dW/dr [1/m^3]."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    t = 1.0 - 0.5 * q
-    t2 = t * t
-    return _NORM / (h * h * h) * (-14.0 / 3.0) * q * (1.0 + 2.5 * q) * t2 * t2 * t
-
-
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def kernel_f(r, h):
     """F = (1/r) dW/dr [1/m^4]; grad_i W_ij = F (r_i - r_j)."""
     q = r / h
@@ -46,11 +42,7 @@ def kernel_f(r, h):
     return _NORM / (h * h * h * h) * (-14.0 / 3.0) * (1.0 + 2.5 * q) * t2 * t2 * t
 
 
-@njit(cache=True, fastmath=True)
-def kernel_shape(q):
-    """Dimensionless Wendland C4 shape, 1 at q = 0, 0 for q >= 2 (Monaghan–Kajtar Phi)."""
-    if q >= 2.0:
-        return 0.0
-    t = 1.0 - 0.5 * q
-    t2 = t * t
-    return t2 * t2 * t2 * (35.0 / 12.0 * q * q + 3.0 * q + 1.0)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def kernel_dwdr(r, h):
+    """dW/dr = r F(r, h) [1/m^3]."""
+    return r * kernel_f(r, h)

@@ -22,12 +22,14 @@ too fast instead of 1.2 %), so the rates pass only a guard eps = 1e-6 h^2 there.
 
 from numba import njit
 
+from mudflow_cli.engine.flags import FASTMATH
+
 STRESS = 0
 CLEARY = 1
 MORRIS = 2
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def harmonic_pair(eta_i, eta_j):
     """eta_i eta_j / (eta_i + eta_j) (0 when both vanish)."""
     s = eta_i + eta_j
@@ -36,14 +38,14 @@ def harmonic_pair(eta_i, eta_j):
     return eta_i * eta_j / s
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def pressure_pair(m_j, prho2_i, prho2_j, dx, dy, f):
     """Symmetric pressure gradient term; prho2 = p / rho^2 (precomputed per particle)."""
     s = -m_j * (prho2_i + prho2_j) * f
     return s * dx, s * dy
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def stress_pair(m_j, irho_i, txx_i, txy_i, tyy_i, irho_j, txx_j, txy_j, tyy_j, dx, dy, f):
     """eq. 5 deviatoric part; irho = 1 / rho."""
     ai = irho_i * irho_i
@@ -55,7 +57,7 @@ def stress_pair(m_j, irho_i, txx_i, txy_i, tyy_i, irho_j, txx_j, txy_j, tyy_j, d
     return s * (sxx * dx + sxy * dy), s * (sxy * dx + syy * dy)
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def cleary_pair(m_j, eta_i, irho_i, eta_j, irho_j, vxij, vyij, dx, dy, r2, eps, f):
     """eq. 4 viscous term; irho = 1 / rho."""
     s = m_j * 16.0 * harmonic_pair(eta_i, eta_j) * irho_i * irho_j \
@@ -63,14 +65,14 @@ def cleary_pair(m_j, eta_i, irho_i, eta_j, irho_j, vxij, vyij, dx, dy, r2, eps, 
     return s * dx, s * dy
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def morris_pair(m_j, eta_i, irho_i, eta_j, irho_j, vxij, vyij, r2, eps, f):
     """eq. 6 viscous term (Morris et al. 1997 with harmonic-mean viscosity); irho = 1 / rho."""
     s = m_j * 4.0 * harmonic_pair(eta_i, eta_j) * f * irho_i * irho_j * r2 / (r2 + eps)
     return s * vxij, s * vyij
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def artificial_viscosity_pair(m_j, irho_i, irho_j, c, h, alpha, beta, vxij, vyij, dx, dy,
                               r2, eps, f):
     """eq. 8, only for approaching pairs; rho_bar = (rho_i + rho_j)/2 from irho = 1/rho."""

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from mudflow_cli.engine.flags import FASTMATH
+
 from mudflow_cli.engine.boundary import WALL_ADAMI, monaghan_kajtar_pair, wall_velocity
 from mudflow_cli.engine.cells import WALL, min_image
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
@@ -26,7 +28,7 @@ BOUNDARY_MONAGHAN = 1
 SURFACE_SUPPORT = 0.8      # support = tr(M)/2 below this: the kernel is cut by a free surface
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, vol, kind,
                         wnx, wny, woff, rho_wall, u_wall, v_wall, h, c, rusanov_coef,
                         hydro_x, hydro_y,
@@ -122,7 +124,7 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
             tyy[i] = -e * (lxx - lyy)
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, irho, prho2):
     """Per-particle factors of the pair terms, so the pair loops never divide by a density:
     vol = m / rho, irho = 1 / rho, prho2 = p / rho^2 (fluid from eq. 7, walls from the wall pass).
@@ -141,7 +143,7 @@ def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, ir
         prho2[i] = p * ir * ir
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
                   support, kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,

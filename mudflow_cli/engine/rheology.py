@@ -10,8 +10,10 @@ import math
 import numpy as np
 from numba import njit
 
+from mudflow_cli.engine.flags import FASTMATH
 
-@njit(cache=True, fastmath=False)
+
+@njit(cache=True, fastmath=False, inline="always")
 def hb_viscosity(gdot, K, n, tau_c, B, eta_cap):
     """Effective viscosity [Pa s] at shear rate gdot [1/s], eq. 2, capped at eta_cap.
 
@@ -37,7 +39,7 @@ def hb_viscosity(gdot, K, n, tau_c, B, eta_cap):
     return eta
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def shear_rate(lxx, lxy, lyx, lyy):
     """g = sqrt(2 D':D') [1/s] from the velocity gradient L (2D deviatoric D')."""
     dxx = 0.5 * (lxx - lyy)       # D'_xx = -D'_yy
