@@ -248,13 +248,13 @@ def _str_array(values: Iterable[str]) -> np.ndarray:
 
 
 def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") -> xr.Dataset:
-    from mudflow_cli.io.netcdf import history_line
-
     """The merged campaign dataset (docs/architecture.md "Merged campaign dataset").
 
     Dimension ``run`` in campaign order, ``gauge`` (first-seen order), ``time`` (union of all
     runs' sampling instants, NaN-padded).
     """
+    from mudflow_cli.io.netcdf import history_line
+
     runs = campaign.runs
     rows = [_load_row(runs_dir, r) for r in runs]
     gauges = list(dict.fromkeys(g for row in rows for g in row.gauges))
@@ -295,12 +295,13 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
                          "resolved case file of the run (TOML)"),
     }
     coords = {
-        "gauge": ("gauge", _str_array(gauges), {"long_name": "gauge name"}),
+        "gauge": ("gauge", _str_array(gauges), {"long_name": "gauge name", "units": "1",
+                                                "cf_role": "timeseries_id"}),
         "time": ("time", times, {"units": "s", "long_name": "gauge sampling time"}),
         "run_id": ("run", _str_array(r.run_id for r in runs),
-                   {"long_name": "run id: first 16 hex digits of the case sha256"}),
+                   {"long_name": "run id: first 16 hex digits of the case sha256", "units": "1"}),
         "variant": ("run", _str_array(r.variant for r in runs),
-                    {"long_name": "campaign variant name"}),
+                    {"long_name": "campaign variant name", "units": "1"}),
     }
     for key, cname in campaign.coordinate_names.items():
         values = np.array([r.params[key] for r in runs])
@@ -333,7 +334,9 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
             "observed mean front arrival time")
         attrs["observations_source"] = str(getattr(obs, "source", ""))
         attrs["observations_relative_sigma"] = float(getattr(obs, "relative_sigma", np.nan))
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    ds["time"].encoding["_FillValue"] = None            # CF: no missing values in coordinates
+    return ds
 
 
 def _version(dist: str) -> str:
