@@ -25,40 +25,9 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-CASE = """
-[case]
-name = "bench-lc"
-description = "coarse Laigle-Coussot-like dam break (benchmark)"
-[material]
-density = 1410.0
-yield_stress = 19.0
-consistency = 3.5
-flow_index = 0.3333333333
-regularization = 10.0
-[geometry]
-slope = 0.21
-reservoir = "wedge"
-gate_height = 0.14
-flume_length = 0.3
-[[gauges]]
-name = "G1"
-x = 0.05
-[[gauges]]
-name = "G2"
-x = 0.1
-[[gauges]]
-name = "G3"
-x = 0.15
-[gauge_settings]
-threshold = 0.005
-interval = 0.01
-[numerics]
-dp = {dp}
-[run]
-end_time = {end_time}
-stop_after_last_arrival = {end_time}
-threads = 1
-"""
+sys.path.insert(0, str(REPO / "tests"))         # the shared tiny case (tests/sph_cases.py)
+from sph_cases import tiny_flume_toml  # noqa: E402
+
 
 STARTUP = """
 import json, time, sys
@@ -76,7 +45,8 @@ print(json.dumps({"import_s": t1 - t0, "first_run_s": t2 - t1, "second_run_s": t
 
 
 def write_campaign(root: Path, runs: int, dp: float, end_time: float) -> Path:
-    (root / "base.toml").write_text(CASE.replace("{dp}", repr(dp)).replace("{end_time}", repr(end_time)))
+    (root / "base.toml").write_text(tiny_flume_toml(dp=dp, end_time=end_time, stop_after=end_time,
+                                                     name="bench-lc"))
     # runs of equal cost (the gauge threshold does not change the flow), so that the speed-up
     # measures the parallel efficiency and not the load balance of unequal runs
     values = [round(0.004 + 0.0005 * i, 6) for i in range(runs)]

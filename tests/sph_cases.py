@@ -118,3 +118,49 @@ def hb_ideal_profile(s, H, rho, F, K, n, tau_c):
     y0 = tau_c / (rho * F)
     a = n / (n + 1) * (rho * F / K) ** (1 / n)
     return a * ((H - y0) ** ((n + 1) / n) - np.maximum(H - s - y0, 0.0) ** ((n + 1) / n))
+
+
+def tiny_flume_toml(*, dp=0.01, end_time=0.3, stop_after=0.05, name="tiny-lc", extra=""):
+    """A Laigle–Coussot-like dam break on a 0.3 m flume with gauges at 5, 10 and 15 cm: a few
+    seconds per run. Used by the campaign and scoring tests and benchmarks/campaign_throughput.py.
+    `extra` is appended verbatim (e.g. an [observations] table)."""
+    return f"""
+[case]
+name = "{name}"
+description = "Laigle-Coussot-like dam break, coarse (tests and benchmarks only)"
+
+[material]
+density = 1410.0
+yield_stress = 19.0
+consistency = 3.5
+flow_index = 0.3333333333
+regularization = 10.0
+
+[geometry]
+slope = 0.21
+reservoir = "wedge"
+gate_height = 0.14
+flume_length = 0.3
+
+[[gauges]]
+name = "G1"
+x = 0.05
+[[gauges]]
+name = "G2"
+x = 0.1
+[[gauges]]
+name = "G3"
+x = 0.15
+
+[gauge_settings]
+threshold = 0.005
+interval = 0.01
+
+[numerics]
+dp = {dp!r}
+
+[run]
+end_time = {end_time!r}
+stop_after_last_arrival = {stop_after!r}
+threads = 1
+{extra}"""

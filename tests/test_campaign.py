@@ -25,56 +25,11 @@ from mudflow_cli.commands.sweep import sweep
 from mudflow_cli.config.campaign import grid_coordinate_names, load_campaign
 from mudflow_cli.config.case import case_sha256, case_to_toml, load_case
 from mudflow_cli.errors import UserError
+from sph_cases import tiny_flume_toml
 
 REPO = Path(__file__).resolve().parents[1]
 
-BASE_CASE = """
-[case]
-name = "tiny-lc"
-description = "Laigle-Coussot-like dam break, coarse (tests only)"
-
-[material]
-density = 1410.0
-yield_stress = 19.0
-consistency = 3.5
-flow_index = 0.3333333333
-regularization = 10.0
-
-[geometry]
-slope = 0.21
-gravity = 9.81
-reservoir = "wedge"
-gate_height = 0.14
-flume_length = 0.3
-end_wall = false
-
-[[gauges]]
-name = "G1"
-x = 0.05
-[[gauges]]
-name = "G2"
-x = 0.1
-[[gauges]]
-name = "G3"
-x = 0.15
-
-[gauge_settings]
-threshold = 0.005
-interval = 0.01
-
-[numerics]
-dp = 0.01
-mach = 0.2
-momentum = "morris"
-density_diffusion = "rusanov"
-boundary = "morris"
-wall_velocity = "extrapolated"
-
-[run]
-end_time = 0.3
-stop_after_last_arrival = 0.05
-threads = 1
-"""
+BASE_CASE = tiny_flume_toml(end_time=0.3)
 
 
 def write_campaign(tmp_path: Path, body: str, name: str = "camp.toml") -> Path:

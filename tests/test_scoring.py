@@ -19,6 +19,7 @@ import xarray as xr
 
 from mudflow_cli import scoring
 from mudflow_cli.errors import UserError
+from sph_cases import tiny_flume_toml
 
 REPO = Path(__file__).resolve().parents[1]
 S = 0.076
@@ -492,58 +493,12 @@ _REAL_MODULES = ("mudflow_cli.campaign", "mudflow_cli.runner", "mudflow_cli.simu
 _REAL_MISSING = [m for m in _REAL_MODULES if not _module_exists(m)] + (
     [] if CLI.exists() else ["mudflow_cli/cli.py"])
 
-TINY_CASE = """
-[case]
-name = "tiny-lc"
-description = "Laigle-Coussot-like dam break, coarse (scoring test only)"
-
-[material]
-density = 1410.0
-yield_stress = 19.0
-consistency = 3.5
-flow_index = 0.3333333333
-regularization = 10.0
-
-[geometry]
-slope = 0.21
-gravity = 9.81
-reservoir = "wedge"
-gate_height = 0.14
-flume_length = 0.3
-end_wall = false
-
-[[gauges]]
-name = "G1"
-x = 0.05
-[[gauges]]
-name = "G2"
-x = 0.1
-[[gauges]]
-name = "G3"
-x = 0.15
-
-[gauge_settings]
-threshold = 0.005
-interval = 0.01
-
-[numerics]
-dp = 0.01
-mach = 0.2
-momentum = "morris"
-density_diffusion = "rusanov"
-boundary = "morris"
-wall_velocity = "extrapolated"
-
-[run]
-end_time = 0.2
-stop_after_last_arrival = 0.05
-threads = 1
-
+TINY_CASE = tiny_flume_toml(end_time=0.2, extra="""
 [observations]
 source = "synthetic values for a software test, not measurements"
 relative_sigma = 0.2
 arrival_time = { G1 = 0.07, G3 = 0.2 }
-"""
+""")
 
 TINY_CAMPAIGN = """
 [campaign]
