@@ -299,6 +299,8 @@ def score_dataset(ds: xr.Dataset, obs: ScoreObservations, sigma: float | None = 
         units="1", long_name="mean of the performance index over the observed gauges")
     out["performance_index_min"] = index.min("gauge", skipna=True).assign_attrs(
         units="1", long_name="minimum of the performance index over the observed gauges")
+    out["score_mu"] = mu.assign_attrs(
+        units="s", long_name="mean observed arrival time mu_k used by the performance index (eq. 11)")
     out["reached"] = reached.assign_attrs(
         long_name="front reached the gauge (finite arrival time)")
     out.attrs["score_observations_kind"] = obs.kind
@@ -312,7 +314,11 @@ def score_dataset(ds: xr.Dataset, obs: ScoreObservations, sigma: float | None = 
 
 
 def scored_mu(scored: xr.Dataset) -> dict[str, float] | None:
-    """Recover mu_k from a scored dataset when it can be (reference run or stored observations)."""
+    """mu_k of a scored dataset: the stored `score_mu` (what eq. 11 used), else recovered from
+    the reference run or the stored observations (datasets scored before score_mu existed)."""
+    if "score_mu" in scored:
+        return {g: float(v) for g, v in zip(gauge_names(scored), scored["score_mu"].values)
+                if np.isfinite(v)}
     ref = scored.attrs.get("score_reference_run")
     if ref and is_campaign(scored) and ref in run_ids(scored):
         i = run_ids(scored).index(ref)

@@ -310,6 +310,19 @@ def test_score_command_nominal_reads_base_case(tmp_path, io_modules, monkeypatch
     assert "base case" in capsys.readouterr().out
 
 
+def test_scored_dataset_keeps_the_mu_it_used():
+    # stored observations say one thing, an --observed file another: the figures must draw the
+    # means the index was computed with
+    ds = make_campaign(observed=[1.0, 2.0, 3.0])
+    used = {"G1": 1.1, "G2": 2.2, "G3": 3.3}
+    scored = scoring.score_dataset(ds, obs(used))
+    assert scored["score_mu"].values.tolist() == [1.1, 2.2, 3.3]
+    assert scoring.scored_mu(scored) == used
+    expected = scoring.performance_index(ds["arrival_time"].values,
+                                         np.array([1.1, 2.2, 3.3]), 0.076)
+    np.testing.assert_allclose(scored["performance_index"].values, expected, rtol=1e-15)
+
+
 def test_reference_by_variant_name():
     names = [f"sim{i:02d}" for i in range(9)]
     ds = make_campaign(variants=names)
