@@ -1,7 +1,5 @@
 """`mudsph run` end to end, in a subprocess, on a tiny real flume."""
 
-import hashlib
-import math
 import os
 import signal
 import subprocess

@@ -13,7 +13,6 @@ from rich.table import Table
 from rich.text import Text
 
 from mudflow_cli.config.case import CaseConfig, load_case
-from mudflow_cli.errors import UserError
 from mudflow_cli.io.atomic import check_writable
 
 

@@ -36,7 +36,6 @@ Sim 0 flume leaks or compresses within 0.1 s).
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from mudflow_cli.engine.flags import FASTMATH

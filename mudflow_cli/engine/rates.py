@@ -10,7 +10,6 @@ walls (Morris particles or Monaghan–Kajtar forces) + gravity.
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from mudflow_cli.engine.flags import FASTMATH

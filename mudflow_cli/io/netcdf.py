@@ -8,7 +8,6 @@ TOML verbatim, its SHA-256, mudsph and Numba versions). CF-1.10 metadata: every 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path

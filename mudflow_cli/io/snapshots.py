@@ -11,7 +11,6 @@ position) are skipped. Every file is written to a temporary name and renamed int
 from __future__ import annotations
 
 import base64
-import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
