@@ -47,6 +47,7 @@ KEY_UNITS = {
     "numerics.theta_max": "1", "numerics.cfl": "1", "numerics.viscous_cfl": "1",
     "numerics.rusanov_coefficient": "1", "numerics.monaghan_strength": "1", "run.end_time": "s",
 }
+NON_UDUNITS_CONSISTENCY = "Pa s^n"     # K: depends on n, so it is stored as mudsph_units
 
 
 # --------------------------------------------------------------------------- run directories
@@ -227,8 +228,8 @@ def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
         a = ds.attrs
         return _Row(gauges=[str(g) for g in ds["gauge"].values],
                     gauge_x=np.asarray(ds["gauge_x"].values, float),
-                    times=np.asarray(ds["time"].values, float),
-                    depth=np.asarray(ds["depth"].transpose("time", "gauge").values, float),
+                    times=np.asarray(ds["elapsed_time"].values, float),
+                    depth=np.asarray(ds["depth"].transpose("elapsed_time", "gauge").values, float),
                     arrival=np.asarray(ds["arrival_time"].values, float),
                     status=str(a.get("status", "ok")), reason=str(a.get("status_reason", "")),
                     steps=int(a.get("steps", 0)), wall_time=float(a.get("wall_time_s", np.nan)),
@@ -250,10 +251,10 @@ def _str_array(values: Iterable[str]) -> np.ndarray:
 def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") -> xr.Dataset:
     """The merged campaign dataset (docs/architecture.md "Merged campaign dataset").
 
-    Dimension ``run`` in campaign order, ``gauge`` (first-seen order), ``time`` (union of all
-    runs' sampling instants, NaN-padded).
+    Dimension ``run`` in campaign order, ``gauge`` (first-seen order), ``elapsed_time`` (union of
+    all runs' sampling instants, s, NaN-padded).
     """
-    from mudflow_cli.io.netcdf import history_line
+    from mudflow_cli.io.netcdf import CONVENTIONS, ELAPSED_TIME_ATTRS, history_line
 
     runs = campaign.runs
     rows = [_load_row(runs_dir, r) for r in runs]
@@ -280,7 +281,7 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
     data_vars = {
         "gauge_x": gauge_x,
         "arrival_time": var(("run", "gauge"), arrival, "s", "front arrival time at gauge"),
-        "depth": var(("run", "time", "gauge"), depth, "m", "free-surface depth at gauge"),
+        "depth": var(("run", "elapsed_time", "gauge"), depth, "m", "free-surface depth at gauge"),
         "status": var(("run",), _str_array(r.status for r in rows), "1",
                       "run status: ok, unstable or failed"),
         "status_reason": var(("run",), _str_array(r.reason for r in rows), "1",
@@ -297,7 +298,7 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
     coords = {
         "gauge": ("gauge", _str_array(gauges), {"long_name": "gauge name", "units": "1",
                                                 "cf_role": "timeseries_id"}),
-        "time": ("time", times, {"units": "s", "long_name": "gauge sampling time"}),
+        "elapsed_time": ("elapsed_time", times, dict(ELAPSED_TIME_ATTRS)),
         "run_id": ("run", _str_array(r.run_id for r in runs),
                    {"long_name": "run id: first 16 hex digits of the case sha256", "units": "1"}),
         "variant": ("run", _str_array(r.variant for r in runs),
@@ -309,11 +310,11 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
             values = values.astype(object)
         attrs = {"long_name": f"swept case key {key}", "mudsph_key": key}
         if key in KEY_UNITS:
-            attrs["units"] = KEY_UNITS[key]
+            attrs.update(_units_attrs(KEY_UNITS[key]))
         coords[cname] = ("run", values, attrs)
 
     attrs = {
-        "Conventions": "CF-1.10",
+        "Conventions": CONVENTIONS,
         "title": f"mudsph campaign {campaign.name}",
         "source": f"mudsph {__version__} (SPH, Pasculli et al.)",
         "history": history or history_line(f"sweep {campaign.path}"),
@@ -334,9 +335,16 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
             "observed mean front arrival time")
         attrs["observations_source"] = str(getattr(obs, "source", ""))
         attrs["observations_relative_sigma"] = float(getattr(obs, "relative_sigma", np.nan))
-    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
-    ds["time"].encoding["_FillValue"] = None            # CF: no missing values in coordinates
-    return ds
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _units_attrs(units: str) -> dict[str, str]:
+    """CF ``units`` of a swept coordinate; K's "Pa s^n" has no UDUNITS form (n is a parameter),
+    so it goes to ``mudsph_units`` with a comment instead (docs/architecture.md)."""
+    if units == NON_UDUNITS_CONSISTENCY:
+        return {"mudsph_units": units, "comment": "units Pa s^n with n = material.flow_index; "
+                "not a UDUNITS unit, so there is no CF units attribute"}
+    return {"units": units}
 
 
 def _version(dist: str) -> str:

@@ -2,7 +2,9 @@
 
 Each function takes an in-memory dataset (architecture.md: run, merged campaign or scored
 dataset), saves a PNG at ``path`` and returns the matplotlib Figure (closed from pyplot's
-registry, so batch use does not leak figures).
+registry, so batch use does not leak figures). A run whose status is not "ok" (unstable, failed)
+is never drawn like a result: grey dashed line, hatched bars, a hatched heat-map cell holding its
+status, each with a legend entry (docs/scoring.md, "Runs that are not ok").
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
+from matplotlib.patches import Patch, Rectangle  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 from mpl_toolkits.axes_grid1 import make_axes_locatable  # noqa: E402
 
@@ -24,6 +27,8 @@ from mudflow_cli.errors import UserError  # noqa: E402
 from mudflow_cli.io.atomic import atomic_target  # noqa: E402
 
 PRESSURE_LEVELS = 10
+NOT_OK_HATCH = "//"
+NOT_OK_COLOR = "0.45"        # grey: lines and hatching of runs that are not ok
 
 
 def _save(fig, path) -> None:
@@ -43,6 +48,18 @@ def _runs(ds: xr.Dataset) -> list[tuple[str, xr.Dataset]]:
     return [(scoring.run_label(ds, 0), ds)]
 
 
+def _not_ok_label(label: str, status: str) -> str:
+    """A run's label, with its status when it is not ok: ``tau_c=13.3 [unstable]``."""
+    return label if status == "ok" else f"{label} [{status}]"
+
+
+def _not_ok_patch(statuses) -> Patch:
+    """Legend entry for the hatching of runs that are not ok, naming their statuses."""
+    kinds = ", ".join(dict.fromkeys(s for s in statuses if s != "ok"))
+    return Patch(facecolor="white", edgecolor=NOT_OK_COLOR, hatch=NOT_OK_HATCH,
+                 label=f"run not ok ({kinds}): not a result")
+
+
 def _title_suffix(ds: xr.Dataset) -> str:
     return str(ds.attrs.get("campaign_name") or ds.attrs.get("case_name") or "")
 
@@ -52,17 +69,20 @@ def plot_arrival_times(ds: xr.Dataset, obs, path):
 
     ``obs`` is None or has ``arrival_time`` (gauge -> mu_k, s) and ``relative_sigma``; it is
     drawn as black squares with +-sigma_k = s mu_k error bars. One line per run; gauges a run
-    never reached are left out of its line.
+    never reached are left out of its line. A run that is not ok is a grey dashed line with
+    hollow markers, its status in its legend label.
     """
     gx_all = np.asarray(ds["gauge_x"].values, dtype=float)
     gx = np.nanmax(gx_all, axis=0) if gx_all.ndim == 2 else gx_all  # (run, gauge) if they differ
     names = scoring.gauge_names(ds)
     fig, ax = plt.subplots(figsize=(9.5, 4.5))
-    for label, run in _runs(ds):
+    for (label, run), status in zip(_runs(ds), scoring.run_statuses(ds)):
         t = np.asarray(run["arrival_time"].values, dtype=float)
         x = np.asarray(run["gauge_x"].values, dtype=float)
         ok = np.isfinite(t) & np.isfinite(x)
-        ax.plot(x[ok], t[ok], marker="o", label=label, gid="run")
+        style = {} if status == "ok" else {"color": NOT_OK_COLOR, "linestyle": "--",
+                                           "markerfacecolor": "none"}
+        ax.plot(x[ok], t[ok], marker="o", label=_not_ok_label(label, status), gid="run", **style)
     if obs is not None:
         mu = scoring.with_arrival_mu(obs.arrival_time, ds)
         s = obs.relative_sigma if getattr(obs, "relative_sigma", None) else scoring.DEFAULT_RELATIVE_SIGMA
@@ -87,7 +107,8 @@ def plot_arrival_times(ds: xr.Dataset, obs, path):
 def plot_performance_bars(scored: xr.Dataset, path):
     """Grouped bars of I_N,k (eq. 11): one group per run, one bar per scored gauge (Figs. 4, 5).
 
-    Runs are in the dataset's order; a gauge never reached has a zero bar marked "n.r.".
+    Runs are in the dataset's order; a gauge never reached has a zero bar marked "n.r.". The
+    bars of a run that is not ok are hatched and faded, its tick label carries its status.
     """
     if "performance_index" not in scored:
         raise UserError("dataset: performance_index: expected a scored dataset, got none (run `mudsph score`)")
@@ -99,14 +120,18 @@ def plot_performance_bars(scored: xr.Dataset, path):
     hit = np.asarray(reached.transpose("run", "gauge").values, dtype=bool)
     names = scoring.gauge_names(scored)
     cols = [j for j in range(len(names)) if np.isfinite(values[:, j]).any()]
-    labels = [label for label, _ in _runs(scored)]
+    statuses = scoring.run_statuses(scored)
+    labels = [_not_ok_label(label, st) for (label, _), st in zip(_runs(scored), statuses)]
     nrun, ng = len(labels), len(cols)
     width = 0.8 / max(ng, 1)
     fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * nrun + 2), 4.5))
     x = np.arange(nrun)
     for k, j in enumerate(cols):
         pos = x - 0.4 + width * (k + 0.5)
-        ax.bar(pos, values[:, j], width, label=names[j], gid=f"bars-{names[j]}")
+        bars = ax.bar(pos, values[:, j], width, label=names[j], gid=f"bars-{names[j]}")
+        for bar, status in zip(bars.patches, statuses):
+            if status != "ok":
+                bar.set(hatch=NOT_OK_HATCH, alpha=0.45, edgecolor=NOT_OK_COLOR)
         for p, ok in zip(pos, hit[:, j]):
             if not ok:
                 ax.text(p, 0.02, "n.r.", ha="center", va="bottom", fontsize=7, rotation=90)
@@ -116,7 +141,11 @@ def plot_performance_bars(scored: xr.Dataset, path):
     ax.set_ylabel("performance index $I_{N,k}$ [-]")
     s = scored.attrs.get("score_relative_sigma", scoring.DEFAULT_RELATIVE_SIGMA)
     ax.set_title(f"Performance index, eq. (11), s = {float(s):g} ({scored.attrs.get('score_observations_kind', '')})")
-    ax.legend(title="gauge", fontsize=8)
+    handles, names_shown = ax.get_legend_handles_labels()
+    if any(st != "ok" for st in statuses):
+        handles.append(_not_ok_patch(statuses))
+        names_shown.append(handles[-1].get_label())
+    ax.legend(handles, names_shown, title="gauge", fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
@@ -133,7 +162,8 @@ def heatmap_axes(scored: xr.Dataset) -> tuple[str, str] | None:
 def plot_index_heatmap(scored: xr.Dataset, path):
     """Heat map of the mean performance index over a 2-parameter grid, values in the cells.
 
-    One panel per variant. Grid points without a run are left blank.
+    One panel per variant. Grid points without a run are left blank; a run that is not ok has no
+    colour but a hatched cell with its status written in it, and a legend entry.
     """
     axes_names = heatmap_axes(scored)
     if axes_names is None or "performance_index_mean" not in scored:
@@ -145,16 +175,29 @@ def plot_index_heatmap(scored: xr.Dataset, path):
                 if "variant" in scored.coords else [""])
     fig, axs = plt.subplots(1, len(variants), figsize=(5.2 * len(variants), 4.4), squeeze=False)
     mean = scored["performance_index_mean"].values
+    statuses = scoring.run_statuses(scored)
     image = None
     for ax, variant in zip(axs[0], variants):
         grid = np.full((len(vb), len(va)), np.nan)
+        not_ok = {}
         for i in range(scored.sizes["run"]):
             if "variant" in scored.coords and str(scored["variant"].values[i]) != variant:
                 continue
             ia = int(np.searchsorted(va, scored[a].values[i]))
             ib = int(np.searchsorted(vb, scored[b].values[i]))
-            grid[ib, ia] = mean[i]
+            if statuses[i] == "ok":
+                grid[ib, ia] = mean[i]
+            else:
+                not_ok[(ib, ia)] = statuses[i]
         image = ax.imshow(grid, origin="lower", cmap="viridis", vmin=0, vmax=1, aspect="auto")
+        for (ib, ia), status in not_ok.items():
+            ax.add_patch(Rectangle((ia - 0.5, ib - 0.5), 1, 1, fill=False, hatch=NOT_OK_HATCH,
+                                   edgecolor=NOT_OK_COLOR, linewidth=0, gid="not-ok"))
+            ax.text(ia, ib, status, ha="center", va="center", color="black", fontsize=9,
+                    bbox={"facecolor": "white", "edgecolor": "none", "pad": 1.5}, gid="status")
+        if not_ok:
+            ax.legend(handles=[_not_ok_patch(not_ok.values())], fontsize=7, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.14), frameon=False)
         for ib in range(len(vb)):
             for ia in range(len(va)):
                 if np.isfinite(grid[ib, ia]):
@@ -173,7 +216,7 @@ def plot_index_heatmap(scored: xr.Dataset, path):
 
 
 def _axis_label(ds: xr.Dataset, name: str) -> str:
-    units = ds[name].attrs.get("units")
+    units = ds[name].attrs.get("units") or ds[name].attrs.get("mudsph_units")  # K: Pa s^n
     long = ds[name].attrs.get("mudsph_key") or ds[name].attrs.get("long_name", name)
     return f"{long} [{units}]" if units else str(long)
 

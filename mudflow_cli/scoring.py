@@ -331,8 +331,9 @@ def scored_mu(scored: xr.Dataset) -> dict[str, float] | None:
 # --------------------------------------------------------------------------- table
 
 def score_table(scored: xr.Dataset) -> pd.DataFrame:
-    """One row per run: run_id (short), variant, swept params, I per scored gauge, mean, min;
-    sorted by mean descending. Gauge cells hold floats, or "not reached"."""
+    """One row per run: run_id (short), variant, swept params, I per scored gauge, mean, min and,
+    when some run is not ok, status; sorted by mean descending, the runs that are not ok after all
+    the ok ones (their indices are not results). Gauge cells hold floats, or "not reached"."""
     if "performance_index" not in scored:
         raise UserError("dataset: performance_index: expected a scored dataset, got none (run `mudsph score`)")
     index = scored["performance_index"]
@@ -364,7 +365,10 @@ def score_table(scored: xr.Dataset) -> pd.DataFrame:
     table.attrs["swept"] = swept_coords(scored)
     if "variant" in table and not (table["variant"] != "").any():
         table = table.drop(columns="variant")
-    out = table.sort_values("mean", ascending=False, kind="stable").reset_index(drop=True)
+    order = (table["status"] != "ok") if "status" in table else pd.Series(False, index=table.index)
+    out = (table.assign(_not_ok=order).sort_values(["_not_ok", "mean"], ascending=[True, False],
+                                                   kind="stable")
+           .drop(columns="_not_ok").reset_index(drop=True))
     out.attrs["swept"] = swept_coords(scored)
     return out
 
@@ -374,6 +378,33 @@ def _status(ds: xr.Dataset, i: int) -> str:
     if is_campaign(ds):
         return str(ds["status"].values[i]) if "status" in ds else "ok"
     return str(ds.attrs.get("status", "ok"))
+
+
+def run_statuses(ds: xr.Dataset) -> list[str]:
+    """Status of every run in dataset order: "ok", or what went wrong ("unstable", "failed")."""
+    return [_status(ds, i) for i in range(ds.sizes["run"] if is_campaign(ds) else 1)]
+
+
+def status_summary(ds: xr.Dataset) -> str:
+    """Runs counted apart by status, the not-ok ones named (short run ids), e.g.
+    ``9 runs: 7 ok, 2 not ok (unstable: 1a2b3c4d; failed: 5e6f7a8b)``; plus a warning line when
+    the reference run of a reference-scored dataset is itself not ok."""
+    statuses, ids = run_statuses(ds), run_ids(ds)
+    bad: dict[str, list[str]] = {}
+    for rid, status in zip(ids, statuses):
+        if status != "ok":
+            bad.setdefault(status, []).append(rid[:SHORT_ID])
+    nbad = sum(len(v) for v in bad.values())
+    text = f"{len(ids)} run{'s' if len(ids) != 1 else ''}: {len(ids) - nbad} ok"
+    if bad:
+        named = "; ".join(f"{status}: {', '.join(rids)}" for status, rids in bad.items())
+        text += (f", {nbad} not ok ({named}); their indices are not results "
+                 "(status column, hatched or dashed in the figures)")
+    ref = ds.attrs.get("score_reference_run")
+    if ref in ids and statuses[ids.index(ref)] != "ok":
+        text += (f"\nwarning: the reference run {ref[:SHORT_ID]} is {statuses[ids.index(ref)]}: "
+                 "its arrival times (mu_k) are not a physical result")
+    return text
 
 
 def format_table(table: pd.DataFrame) -> str:

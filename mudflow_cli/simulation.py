@@ -40,7 +40,9 @@ def engine_options(case, flume) -> EngineOptions:
         mk_strength=num.monaghan_strength * case.geometry.gravity * flume.dam_height,
         mk_beta=MK_BETA,
         cfl=num.cfl, viscous_cfl=num.viscous_cfl, force_cfl=num.force_cfl,
-        outflow_x=flume.outflow_x, leak_box=flume.leak_box, density_band=num.density_band)
+        outflow_x=flume.outflow_x, leak_box=flume.leak_box, density_band=num.density_band,
+        viscous_scheme=num.viscous_scheme, viscous_tolerance=num.viscous_tolerance,
+        wall_impedance=num.wall_impedance)
 
 
 def _snapshot(engine: Engine) -> Snapshot:

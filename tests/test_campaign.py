@@ -263,6 +263,66 @@ def test_hb_grid_is_the_papers_section_4_2_grid():
 
 
 @needs_base
+def test_hb_grid_caps_follow_b_tau_c():
+    # eq. 2 with B = 10 s: the cap is B tau_c = 133, 190, 247 Pa s, not one pinned 190 Pa s
+    cfg = load_campaign(REPO / "campaigns" / "hb-grid.toml")
+    caps = {r.case.material.yield_stress: r.case.material.viscosity_cap() for r in cfg.runs}
+    assert caps == pytest.approx({13.3: 133.0, 19.0: 190.0, 24.7: 247.0}, rel=1e-14)
+    assert not any(r.case.material.cap_pinned for r in cfg.runs) and cfg.warnings == []
+    assert load_campaign(REPO / "campaigns" / "table2.toml").warnings == []
+
+
+PINNED_GRID = """
+[campaign]
+name = "pinned"
+base = "cases/base.toml"
+workers = 1
+
+[grid]
+"material.yield_stress" = [13.3, 19.0, 24.7]
+"material.consistency" = [2.45, 3.5]
+"""
+
+
+def test_a_sweep_of_tau_c_over_a_pinned_cap_warns(tmp_path, fake_runner, capsys):
+    path = write_campaign(tmp_path, PINNED_GRID)
+    assert load_campaign(path).warnings == []                      # the base follows B tau_c
+    pinned = load_campaign(path, ["material.max_viscosity=190.0"])
+    assert {r.case.material.viscosity_cap() for r in pinned.runs} == {190.0}
+    assert pinned.warnings == [
+        f"{path}: warning: 6 runs sweep material.yield_stress (B tau_c = 133 ... 247 Pa s) but "
+        "share material.max_viscosity = 190 Pa s pinned by --set: the cap does not follow "
+        'B tau_c; leave the key out (or write "auto") to make it follow']
+    assert load_campaign(path, ["material.max_viscosity=auto"]).warnings == []
+    # pinned in the base file, and B swept by variants: named as such
+    base = tmp_path / "cases" / "base.toml"
+    base.write_text(base.read_text().replace("regularization = 10.0", "regularization = 10.0\n"
+                                             "max_viscosity = 190.0"))
+    path.write_text(PINNED_GRID.replace('"material.yield_stress" = [13.3, 19.0, 24.7]\n', "")
+                    + '[[variant]]\nname = "b10"\n[[variant]]\nname = "b20"\n'
+                      '"material.regularization" = 20.0\n')
+    (line,) = load_campaign(path).warnings
+    assert "4 runs sweep material.regularization (B tau_c = 190 ... 380 Pa s)" in line
+    assert "pinned by the base case base.toml" in line
+    # the line is printed by --dry-run (on stderr, even with --quiet) and by a real sweep
+    capsys.readouterr()
+    assert run_sweep(path, dry_run=True, runs_dir=tmp_path / "r", output=tmp_path / "x.nc") == 0
+    assert capsys.readouterr().err.strip() == line
+    fake_runner()
+    assert run_sweep(path, runs_dir=tmp_path / "r", output=tmp_path / "x.nc") == 0
+    assert line in capsys.readouterr().err
+
+
+def test_no_cap_warning_when_the_grid_sweeps_the_cap_or_tau_c_is_fixed(tmp_path):
+    path = write_campaign(tmp_path, PINNED_GRID.replace(
+        '"material.consistency" = [2.45, 3.5]', '"material.max_viscosity" = [150.0, 250.0]'))
+    assert load_campaign(path).warnings == []                      # the cap is swept on purpose
+    path = write_campaign(tmp_path, PINNED_GRID.replace(
+        '"material.yield_stress" = [13.3, 19.0, 24.7]\n', ""))
+    assert load_campaign(path, ["material.max_viscosity=190.0"]).warnings == []   # K only
+
+
+@needs_base
 def test_table2_variants_follow_design_table_2():
     cfg = load_campaign(REPO / "campaigns" / "table2.toml")
     table = {  # sim: (alpha, density, momentum, boundary, wall velocity, dp mm, mach)
@@ -402,10 +462,10 @@ def test_sweep_merges_runs_with_swept_coordinates(tmp_path, fake_runner):
     assert ds.attrs["mudsph_kind"] == "campaign" and ds.attrs["campaign_name"] == "hb"
     assert ds.attrs["campaign_toml"] == path.read_text()
     assert ds.attrs["observations_source"] == "made-up numbers for a test"
-    assert ds.sizes == {"run": 6, "gauge": 3, "time": 31}
+    assert ds.sizes == {"run": 6, "gauge": 3, "elapsed_time": 31}
     assert list(ds["run_id"].values) == [r.run_id for r in cfg.runs]
     assert list(ds["variant"].values) == [""] * 6
-    assert list(ds["gauge"].values) == ["G1", "G2", "G3"]
+    assert list(ds["gauge_name"].values) == ["G1", "G2", "G3"]     # on disk: CF labels (io/cf.py)
     np.testing.assert_array_equal(ds["gauge_x"].values, [0.05, 0.1, 0.15])
     np.testing.assert_array_equal(ds["observed_arrival_time"].values, [0.2, 0.4, np.nan])
     assert ds["yield_stress"].attrs["units"] == "Pa"
@@ -415,12 +475,13 @@ def test_sweep_merges_runs_with_swept_coordinates(tmp_path, fake_runner):
         assert ds["consistency"].values[i] == r.params["material.consistency"]
         np.testing.assert_allclose(ds["arrival_time"].values[i], fake_arrivals(r.case), rtol=0, atol=0)
     # the documented one-liners: one (tau_c, K) point, and a tau_c x K view
+    ds = ds.set_xindex("gauge_name")
     point = ds.set_index(run=["yield_stress", "consistency"]).sel(yield_stress=19.0, consistency=3.5)
     np.testing.assert_allclose(point["arrival_time"].values,
                                [x * (1 + 3.5 / 19.0) for x in (0.05, 0.1, 0.15)])
     grid = ds["arrival_time"].set_index(run=["yield_stress", "consistency"]).unstack("run")
     assert grid.dims == ("gauge", "yield_stress", "consistency")
-    np.testing.assert_allclose(grid.sel(gauge="G2", yield_stress=24.7, consistency=2.45),
+    np.testing.assert_allclose(grid.sel(gauge_name="G2", yield_stress=24.7, consistency=2.45),
                                0.1 * (1 + 2.45 / 24.7))
 
 

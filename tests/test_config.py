@@ -46,6 +46,7 @@ def full() -> dict:
         artificial_viscosity={"alpha": 0.1, "beta": 0.2}, boundary="monaghan", wall_velocity="zero",
         theta_max=2.0, cfl=0.25, viscous_cfl=0.1, force_cfl=0.2, wall_layers=4, density_band=0.1,
         rusanov_hydrostatic=False, gradient_correction=False, monaghan_strength=2.0,
+        viscous_scheme="explicit", viscous_tolerance=1e-7, wall_impedance="acoustic",
     )
     raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2}
     raw["output"] = {"snapshot_interval": 0.1, "vtu": True}
@@ -109,6 +110,8 @@ def test_integers_are_accepted_as_floats_but_strings_are_not():
         ("material.consistency", 0, "material.consistency: expected a number > 0"),
         ("material.flow_index", 2.5, "material.flow_index: expected a number <= 2"),
         ("material.max_viscosity", -5.0, "material.max_viscosity: expected a number > 0"),
+        ("material.max_viscosity", "big",
+         'material.max_viscosity: expected a number > 0 (Pa s) or "auto" (= B tau_c)'),
         ("geometry.slope", 1.5, "geometry.slope: expected a number <= 1"),
         ("geometry.reservoir", "cone", "geometry.reservoir: expected one of 'wedge' or 'box'"),
         ("geometry.end_wall", "yes", "geometry.end_wall: expected true or false"),
@@ -226,6 +229,25 @@ def test_wedge_length_along_bed():
 )
 def test_viscosity_cap(material, cap):
     assert MaterialSection(density=1000.0, **material).viscosity_cap() == pytest.approx(cap, rel=1e-15)
+
+
+def test_max_viscosity_auto_is_the_same_case_as_absent(tmp_path):
+    # "auto" = B tau_c: stored as unset, so the canonical TOML and the hash are those of a
+    # case without the key (finished runs are found again whichever way it is written)
+    absent = validate_case(minimal(), SRC)
+    auto = validate_case(with_(minimal(), material__max_viscosity="auto"), SRC)
+    assert auto == absent and auto.material.max_viscosity is None and not auto.material.cap_pinned
+    assert auto.material.viscosity_cap() == pytest.approx(190.0, rel=1e-15)   # B tau_c
+    assert case_to_toml(auto) == case_to_toml(absent) and case_sha256(auto) == case_sha256(absent)
+    swept = validate_case(with_(minimal(), material__max_viscosity="auto", material__yield_stress=24.7), SRC)
+    assert swept.material.viscosity_cap() == pytest.approx(247.0, rel=1e-14)   # follows tau_c
+    pinned = validate_case(with_(minimal(), material__max_viscosity=190.0), SRC)
+    assert pinned.material.cap_pinned and case_sha256(pinned) != case_sha256(absent)
+    # in a file, and from the command line (a bare word is a string)
+    path = tmp_path / "auto.toml"
+    path.write_text(case_to_toml(absent).replace("[material]\n", '[material]\nmax_viscosity = "auto"\n'))
+    assert 'max_viscosity = "auto"' in path.read_text() and load_case(path) == absent
+    assert load_case(path, ["material.max_viscosity=auto", "material.yield_stress=24.7"]) == swept
 
 
 # ----------------------------------------------------------------------------- overrides

@@ -71,11 +71,11 @@ def build(record=None, observations=OBS):
 def test_dataset_contents_follow_the_contract():
     snaps = [make_snapshot(0.0, 5, 1), make_snapshot(0.1, 3, 2, removed=[1])]
     ds = build(make_record(snaps))
-    assert ds.sizes == {"gauge": 3, "time": 7, "snapshot": 2, "particle": 5}
+    assert ds.sizes == {"gauge": 3, "elapsed_time": 7, "snapshot": 2, "particle": 5}
     assert list(ds["gauge"].values) == ["G1", "G2", "G3"]
-    np.testing.assert_array_equal(ds["time"], np.arange(7) * 0.005)
+    np.testing.assert_array_equal(ds["elapsed_time"], np.arange(7) * 0.005)
     np.testing.assert_array_equal(ds["gauge_x"], [0.5, 1.0, 2.0])
-    assert ds["depth"].dims == ("time", "gauge")
+    assert ds["depth"].dims == ("elapsed_time", "gauge")
     np.testing.assert_array_equal(ds["arrival_time"], [0.01, 0.025, np.nan])
     np.testing.assert_array_equal(ds["observed_arrival_time"], [1.2, np.nan, 2.5])
     np.testing.assert_array_equal(ds["snapshot_time"], [0.0, 0.1])
@@ -86,7 +86,7 @@ def test_dataset_contents_follow_the_contract():
     assert np.isnan(px[1, 3:]).all() and np.isnan(px[1, 1])
     np.testing.assert_array_equal(ds["particle_viscosity"].values[1, :3], snaps[1].viscosity)
     a = ds.attrs
-    assert a["Conventions"] == "CF-1.10"
+    assert a["Conventions"] == "CF-1.8"
     assert a["mudsph_kind"] == "run"
     assert a["case_toml"] == CASE_TOML and a["case_sha256"] == SHA and a["case_name"] == "t"
     assert a["mudsph_version"] == mudflow_cli.__version__
@@ -107,7 +107,7 @@ def test_dataset_contents_follow_the_contract():
 def test_every_variable_has_cf_units_and_long_name(tmp_path):
     ds = build(make_record([make_snapshot(0.0, 4, 3)]))
     expected_units = {
-        "time": "s", "gauge_x": "m", "arrival_time": "s", "depth": "m", "observed_arrival_time": "s",
+        "elapsed_time": "s", "gauge_x": "m", "arrival_time": "s", "depth": "m", "observed_arrival_time": "s",
         "snapshot_time": "s", "particle_x": "m", "particle_y": "m", "particle_u": "m/s",
         "particle_v": "m/s", "particle_pressure": "Pa", "particle_density": "kg/m3",
         "particle_viscosity": "Pa s",
@@ -119,8 +119,9 @@ def test_every_variable_has_cf_units_and_long_name(tmp_path):
             assert var.attrs.get("long_name"), name
         for name, units in expected_units.items():
             assert d[name].attrs["units"] == units, name
-        assert d["time"].attrs["standard_name"] == "time"
-        assert d["snapshot_time"].attrs["standard_name"] == "time"
+        for name in ("elapsed_time", "snapshot_time"):   # seconds after the gate opened, not dates
+            assert "standard_name" not in d[name].attrs and "since" not in d[name].attrs["units"]
+            assert d[name].dtype == np.float64
 
 
 def test_round_trip_every_variable_and_attribute(tmp_path):
@@ -153,7 +154,7 @@ def test_round_trip_without_observations_or_samples(tmp_path):
     assert "observed_arrival_time" not in ds and "observations_source" not in ds.attrs
     assert "snapshot_time" not in ds and "particle_x" not in ds
     back = open_mudsph_dataset(write_netcdf_atomic(ds, tmp_path / "f.nc"))
-    assert back.sizes["time"] == 0 and back["depth"].shape == (0, 3)
+    assert back.sizes["elapsed_time"] == 0 and back["depth"].shape == (0, 3)
     assert back.attrs["status_reason"] == "" and back.attrs["status"] == "failed"
 
 

@@ -186,3 +186,98 @@ def test_plot_command(tmp_path, capsys):
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
     assert names == ["arrival_times.png", "performance_index.png", "pressure_snapshot.png"]
     assert out.count("wrote ") == 3
+
+
+# --------------------------------------------------------------------------- runs that are not ok
+
+NOT_OK = {4: "unstable", 7: "failed"}       # run 4: tau_c = 19, K = 3.5 (the nominal point)
+
+
+def not_ok_campaign():
+    """`scored_campaign` with run 4 unstable and run 7 failed (status from the merged dataset)."""
+    scored = scored_campaign()
+    status = ["ok"] * 9
+    for i, s in NOT_OK.items():
+        status[i] = s
+    scored["status"] = ("run", np.array(status))
+    return scored
+
+
+def test_arrival_times_draw_runs_that_are_not_ok_grey_and_dashed(tmp_path):
+    from matplotlib.colors import to_rgba
+
+    ds = not_ok_campaign()
+    fig = plots.plot_arrival_times(ds, None, tmp_path / "a.png")
+    ax = fig.axes[0]
+    runs = [line for line in ax.get_lines() if line.get_gid() == "run"]
+    assert len(runs) == 9
+    for i, line in enumerate(runs):
+        label = scoring.run_label(ds, i)
+        if i in NOT_OK:
+            assert line.get_linestyle() == "--" and line.get_markerfacecolor() == "none"
+            assert to_rgba(line.get_color()) == to_rgba(plots.NOT_OK_COLOR)
+            assert line.get_label() == f"{label} [{NOT_OK[i]}]"
+        else:
+            assert line.get_linestyle() == "-" and line.get_label() == label
+            assert to_rgba(line.get_color()) != to_rgba(plots.NOT_OK_COLOR)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"{scoring.run_label(ds, 4)} [unstable]" in legend
+    assert f"{scoring.run_label(ds, 7)} [failed]" in legend
+
+
+def test_an_unstable_single_run_is_dashed(tmp_path):
+    run = builders.make_run()
+    run.attrs["status"] = "unstable"
+    fig = plots.plot_arrival_times(run, None, tmp_path / "a.png")
+    (line,) = [line for line in fig.axes[0].get_lines() if line.get_gid() == "run"]
+    assert line.get_linestyle() == "--" and line.get_label() == "synthetic [unstable]"
+
+
+def test_performance_bars_hatch_runs_that_are_not_ok(tmp_path):
+    ds = not_ok_campaign()
+    fig = plots.plot_performance_bars(ds, tmp_path / "b.png")
+    ax = fig.axes[0]
+    for c in ax.containers:
+        assert [p.get_hatch() for p in c.patches] == [
+            plots.NOT_OK_HATCH if i in NOT_OK else None for i in range(9)]
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks[4] == f"{scoring.run_label(ds, 4)} [unstable]"
+    assert ticks[7] == f"{scoring.run_label(ds, 7)} [failed]"
+    assert ticks[0] == scoring.run_label(ds, 0)
+    legend = ax.get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "G1", "G2", "G3", "run not ok (unstable, failed): not a result"]
+    assert legend.legend_handles[-1].get_hatch() == plots.NOT_OK_HATCH
+
+
+def test_heatmap_cells_of_runs_that_are_not_ok_are_hatched_with_their_status(tmp_path):
+    ds = not_ok_campaign()
+    fig = plots.plot_index_heatmap(ds, tmp_path / "c.png")
+    assert is_png(tmp_path / "c.png")
+    ax = fig.axes[0]
+    (image,) = [a for a in ax.get_children() if isinstance(a, AxesImage)]
+    grid = np.ma.filled(image.get_array(), np.nan)
+    cells = {t.get_position(): t.get_text() for t in ax.texts if t.get_gid() == "cell"}
+    status = {t.get_position(): t.get_text() for t in ax.texts if t.get_gid() == "status"}
+    hatched = {(p.get_x() + 0.5, p.get_y() + 0.5): p.get_hatch()
+               for p in ax.patches if p.get_gid() == "not-ok"}
+    assert len(cells) == 7 and len(status) == 2 and len(hatched) == 2
+    for i in range(9):
+        ia = builders.TAU.index(float(ds["yield_stress"].values[i]))
+        ib = builders.K.index(float(ds["consistency"].values[i]))
+        if i in NOT_OK:                           # no colour, no value: hatching and the status
+            assert math.isnan(grid[ib, ia]) and (ia, ib) not in cells
+            assert status[(ia, ib)] == NOT_OK[i] and hatched[(ia, ib)] == plots.NOT_OK_HATCH
+        else:
+            assert grid[ib, ia] == pytest.approx(float(ds["performance_index_mean"].values[i]))
+    (text,) = ax.get_legend().get_texts()
+    assert text.get_text() == "run not ok (unstable, failed): not a result"
+
+
+def test_all_ok_figures_have_no_not_ok_marks(tmp_path):
+    ds = scored_campaign()
+    bars = plots.plot_performance_bars(ds, tmp_path / "b.png").axes[0]
+    assert all(p.get_hatch() is None for c in bars.containers for p in c.patches)
+    assert "not ok" not in " ".join(t.get_text() for t in bars.get_legend().get_texts())
+    heat = plots.plot_index_heatmap(ds, tmp_path / "c.png").axes[0]
+    assert heat.get_legend() is None and not [p for p in heat.patches if p.get_gid() == "not-ok"]

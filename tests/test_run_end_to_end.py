@@ -63,7 +63,7 @@ def test_run_writes_a_complete_cf_dataset(tiny_run):
     proc, out = tiny_run
     assert proc.returncode == 0, proc.stderr
     ds = xr.open_dataset(out)
-    for name in ("gauge_x", "arrival_time", "depth", "time", "gauge"):
+    for name in ("gauge_x", "arrival_time", "depth", "elapsed_time", "gauge_name"):
         assert name in ds.variables
     for name, var in ds.variables.items():
         assert "units" in var.attrs and "long_name" in var.attrs, name
@@ -87,7 +87,7 @@ def test_arrival_times_and_depth_histories_are_physical(tiny_run):
     assert np.all(np.isfinite(arrival))
     assert np.all(np.diff(arrival) > 0)                   # farther gauges are reached later
     depth = ds["depth"].values
-    t = ds["time"].values
+    t = ds["elapsed_time"].values
     assert np.all(depth >= 0)
     threshold = 0.01
     for k in range(arrival.size):
@@ -98,7 +98,7 @@ def test_arrival_times_and_depth_histories_are_physical(tiny_run):
     # the stop rule: 0.05 s after the last arrival (one sampling interval of slack)
     assert ds.attrs["simulated_time_s"] == pytest.approx(arrival.max() + 0.05, abs=0.011)
     # and the table on stdout shows them
-    for name, value in zip(ds["gauge"].values, arrival):
+    for name, value in zip(ds["gauge_name"].values, arrival):    # CF labels on disk (io/cf.py)
         assert name in proc.stdout and f"{value:.3f}" in proc.stdout
 
 
@@ -133,4 +133,4 @@ def test_an_interrupted_run_writes_what_it_has_with_its_reason(tmp_path):
     assert "Traceback" not in stderr
     ds = xr.open_dataset(out)
     assert ds.attrs["status"] == "failed" and "interrupted" in ds.attrs["status_reason"]
-    assert ds.attrs["simulated_time_s"] > 0 and ds.sizes["time"] > 1
+    assert ds.attrs["simulated_time_s"] > 0 and ds.sizes["elapsed_time"] > 1

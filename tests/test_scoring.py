@@ -53,7 +53,7 @@ def make_campaign(arrival=None, observed=None, variants=None):
     ds = xr.Dataset(
         {
             "arrival_time": (("run", "gauge"), arrival, {"units": "s", "long_name": "front arrival time"}),
-            "depth": (("run", "time", "gauge"), np.zeros((n, len(time), 3)), {"units": "m", "long_name": "depth"}),
+            "depth": (("run", "elapsed_time", "gauge"), np.zeros((n, len(time), 3)), {"units": "m", "long_name": "depth"}),
             "status": (("run",), np.array(["ok"] * n)),
             "status_reason": (("run",), np.array([""] * n)),
             "steps": (("run",), np.full(n, 100)),
@@ -68,9 +68,9 @@ def make_campaign(arrival=None, observed=None, variants=None):
             "yield_stress": (("run",), np.array([r[0] for r in runs]), {"units": "Pa", "long_name": "yield stress"}),
             "consistency": (("run",), np.array([r[1] for r in runs]), {"units": "Pa s^n", "long_name": "consistency"}),
             "gauge": (("gauge",), np.array(GAUGES)),
-            "time": (("time",), time, {"units": "s"}),
+            "elapsed_time": (("elapsed_time",), time, {"units": "s"}),
         },
-        attrs={"Conventions": "CF-1.10", "mudsph_kind": "campaign", "campaign_name": "hb-grid",
+        attrs={"Conventions": "CF-1.8", "mudsph_kind": "campaign", "campaign_name": "hb-grid",
                "campaign_toml": "[campaign]\nname = 'hb-grid'\n", "history": "made by a test"},
     )
     if observed is not None:
@@ -86,11 +86,11 @@ def make_run(arrival=(1.0, 2.0, float("nan")), observed=None, snapshots=False):
     ds = xr.Dataset(
         {
             "arrival_time": (("gauge",), np.asarray(arrival, dtype=float), {"units": "s", "long_name": "arrival"}),
-            "depth": (("time", "gauge"), np.zeros((len(time), 3)), {"units": "m", "long_name": "depth"}),
+            "depth": (("elapsed_time", "gauge"), np.zeros((len(time), 3)), {"units": "m", "long_name": "depth"}),
             "gauge_x": (("gauge",), np.array(GAUGE_X), {"units": "m", "long_name": "gauge position"}),
         },
-        coords={"gauge": (("gauge",), np.array(GAUGES)), "time": (("time",), time, {"units": "s"})},
-        attrs={"Conventions": "CF-1.10", "mudsph_kind": "run", "case_name": "synthetic",
+        coords={"gauge": (("gauge",), np.array(GAUGES)), "elapsed_time": (("elapsed_time",), time, {"units": "s"})},
+        attrs={"Conventions": "CF-1.8", "mudsph_kind": "run", "case_name": "synthetic",
                "case_sha256": "0123456789abcdef" * 4, "status": "ok", "dp_m": 0.01},
     )
     if observed is not None:
@@ -251,6 +251,52 @@ def test_table_shows_failed_runs():
     assert [last[g] for g in GAUGES] == [scoring.NOT_REACHED] * 3
     assert (table["status"].iloc[:-1] == "ok").all()
     assert "not reached" in scoring.format_table(table)
+
+
+def test_table_puts_runs_that_are_not_ok_after_the_ok_ones():
+    ds = make_campaign()
+    ds["status"] = ("run", np.array(["ok"] * 4 + ["unstable"] + ["ok"] * 4))
+    scored = scoring.score_dataset(ds, scoring.observations_from_reference(ds, "4"))
+    table = scoring.score_table(scored)                # run 4 scores 1 against itself, yet
+    assert table["status"].tolist() == ["ok"] * 8 + ["unstable"]       # it is not a result
+    assert table["run_id"].iloc[-1] == str(ds["run_id"].values[4])[: scoring.SHORT_ID]
+    assert list(table["mean"].iloc[:-1]) == sorted(table["mean"].iloc[:-1], reverse=True)
+
+
+def test_status_summary_counts_runs_that_are_not_ok_apart():
+    ds = make_campaign()
+    ids = [str(r)[: scoring.SHORT_ID] for r in ds["run_id"].values]
+    assert scoring.status_summary(ds) == "9 runs: 9 ok"
+    ds["status"] = ("run", np.array(["ok", "unstable", "ok", "failed", "ok", "ok", "unstable", "ok", "ok"]))
+    assert scoring.run_statuses(ds)[1] == "unstable"
+    assert scoring.status_summary(ds) == (
+        f"9 runs: 6 ok, 3 not ok (unstable: {ids[1]}, {ids[6]}; failed: {ids[3]}); their indices "
+        "are not results (status column, hatched or dashed in the figures)")
+    scored = scoring.score_dataset(ds, scoring.observations_from_reference(ds, "1"))
+    first, warning = scoring.status_summary(scored).splitlines()
+    assert first.startswith("9 runs: 6 ok, 3 not ok")
+    assert warning == (f"warning: the reference run {ids[1]} is unstable: its arrival times (mu_k) "
+                       "are not a physical result")
+    run = make_run()
+    assert scoring.status_summary(run) == "1 run: 1 ok"
+    run.attrs["status"] = "failed"
+    assert scoring.status_summary(run).startswith("1 run: 0 ok, 1 not ok (failed: 01234567)")
+
+
+def test_score_command_prints_the_status_summary(tmp_path, io_modules, capsys):
+    from mudflow_cli.commands.score import score
+
+    src = tmp_path / "hb.nc"
+    ds = make_campaign()
+    ds["status"] = ("run", np.array(["ok"] * 4 + ["unstable"] + ["ok"] * 4))
+    ds.to_netcdf(src)
+    score(src, reference="nominal")                 # the nominal run (4) is the unstable one
+    out = capsys.readouterr().out
+    rid = str(ds["run_id"].values[4])[: scoring.SHORT_ID]
+    assert f"9 runs: 8 ok, 1 not ok (unstable: {rid})" in out
+    assert f"warning: the reference run {rid} is unstable" in out
+    rows = [line.split() for line in out.splitlines() if line[:8] in {str(r)[:8] for r in ds["run_id"].values}]
+    assert rows[-1][0] == rid and rows[-1][-1] == "unstable"
 
 
 def test_reference_run_scores_one_against_itself():

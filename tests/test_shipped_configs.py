@@ -57,3 +57,32 @@ def test_koshizuka_observations_are_the_tabulated_front_times():
         z = 1 + gauge.x / L
         T = table[round(z, 3)]
         assert case.observations.arrival_time[gauge.name] == pytest.approx(T * scale, abs=1e-5)
+
+
+def test_natural_scale_case_is_sim10_froude_scaled():
+    # configs/natural-scale.toml: the paper's natural mud (rho 2200, tau_c 900 Pa) on a 120 m
+    # slope, i.e. Sim 10 with lambda = (900/19)/(2200/1410); its values to 10 digits
+    from mudflow_cli.similarity import froude_scale
+
+    ratio = 2200 / 1410
+    lam = (900 / 19) / ratio
+    lab = load_case(ROOT / "configs" / "laigle-coussot.toml")
+    shipped = load_case(ROOT / "configs" / "natural-scale.toml")
+    scaled = froude_scale(lab, lam, ratio)
+
+    def floats(model):
+        data = model.model_dump(exclude={"case"}, exclude_none=True)
+        return {(section, key, i): v for section, table in data.items()
+                for i, item in enumerate(table if isinstance(table, list) else [table])
+                for key, v in item.items() if not isinstance(v, dict)}
+
+    want, got = floats(scaled), floats(shipped)
+    assert set(got) == set(want)
+    for key, value in want.items():
+        assert got[key] == (pytest.approx(value, rel=1e-9) if isinstance(value, float) else value), key
+    m, g = shipped.material, shipped.geometry
+    assert (m.density, m.yield_stress, m.max_viscosity) == (2200.0, 900.0, None)
+    assert m.consistency == pytest.approx(290, rel=0.01)              # the paper's rounded K
+    slope = g.reservoir_length_along_bed() + g.flume_length           # the paper's 120 m slope
+    assert slope == pytest.approx(120, rel=0.01)
+    assert m.viscosity_cap() == pytest.approx(190 * ratio * lam ** 1.5, rel=1e-9)

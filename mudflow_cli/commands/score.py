@@ -106,6 +106,7 @@ def score(
     typer.echo(scoring.describe_observations(obs, s))
     typer.echo("")
     typer.echo(scoring.format_table(scoring.score_table(scored)))
+    typer.echo(scoring.status_summary(scored))
     typer.echo("")
     typer.echo(f"wrote {target}")
     if plot is not None:

@@ -58,6 +58,9 @@ def sweep(
     out = output if output is not None else Path.cwd() / f"{cfg.name}.nc"
     rdir = runs_dir if runs_dir is not None else camp.default_runs_dir(cfg, output)
     err = Console(stderr=True, quiet=quiet, markup=False, highlight=False, soft_wrap=True)
+    warn = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)   # even with --quiet
+    for line in cfg.warnings:
+        warn.print(line, style="yellow")
 
     if dry_run:
         _print_plan(cfg, rdir)

@@ -32,6 +32,7 @@ def validate(
     case = load_case(file, set_ or [])
     typer.echo(f"{file}: ok")
     typer.echo(_wrap(case_summary(case)))
+    typer.echo(_wrap(cap_line(case)))
     if resolved:
         typer.echo("")
         typer.echo(case_to_toml(case), nl=False)
@@ -62,7 +63,7 @@ def case_summary(case: CaseConfig) -> str:
     """One paragraph: material, geometry, gauges, numerics, initial time-step limits, hash."""
     m, g, n = case.material, case.geometry, case.numerics
     cap = m.viscosity_cap()
-    cap_from = "max_viscosity" if m.max_viscosity is not None else (
+    cap_from = "pinned by max_viscosity" if m.cap_pinned else (
         "B tau_c" if m.yield_stress > 0 else ("K" if m.flow_index == 1 else "100 K")
     )
     theta = math.degrees(math.atan(g.slope))
@@ -73,6 +74,15 @@ def case_summary(case: CaseConfig) -> str:
     dt_acoustic = n.cfl * h / c  # at rest: |v|max = 0
     # eta = cap at rest; eq. 4 runs at a third of the viscous limit (engine/integrate.py)
     dt_viscous = n.viscous_cfl * m.density * h * h / cap / (3.0 if n.momentum == "cleary" else 1.0)
+    if n.viscous_scheme == "implicit":
+        scheme = (f"Implicit viscous step (backward Euler, tolerance {n.viscous_tolerance:g}): "
+                  f"dt from the acoustic limit {dt_acoustic:.2e} s at rest (and the force limit); "
+                  f"the explicit viscous limit {dt_viscous:.2e} s does not apply.")
+    else:
+        scheme = (f"Explicit viscous step: time-step limits at rest acoustic {dt_acoustic:.2e} s, "
+                  f"viscous {dt_viscous:.2e} s.")
+    if n.boundary == "morris" and n.wall_impedance != "none":
+        scheme += f" Wall impedance: {n.wall_impedance} (eq. W2)."
     density = "eq. 3"
     if n.density_diffusion == "rusanov":
         density = "eq. 9 (Rusanov x %g%s)" % (
@@ -90,14 +100,32 @@ def case_summary(case: CaseConfig) -> str:
         f"{g.slope:g} (theta = {theta:.2f} deg), {g.flume_length:g} m flume ({'closed' if g.end_wall else 'open'} end). "
         f"{len(case.gauges)} gauge(s): {gauges}; arrival at depth >= {case.gauge_settings.threshold:g} m. "
         f"dp = {n.dp:g} m, h = {h:.4g} m, c = {c:.4g} m/s (eq. 7, M = {n.mach:g}); momentum {_MOMENTUM[n.momentum]}, "
-        f"density {density}, artificial viscosity {art}, {walls}. Time-step limits at rest: acoustic "
-        f"{dt_acoustic:.2e} s, viscous {dt_viscous:.2e} s. Runs to {case.run.end_time:g} s at most, "
+        f"density {density}, artificial viscosity {art}, {walls}. {scheme} Runs to {case.run.end_time:g} s at most, "
         f"stopping {case.run.stop_after_last_arrival:g} s after the last arrival."
     )
     if case.observations is not None:
         obs = case.observations
         text += f" Observations for {', '.join(obs.arrival_time)} from {obs.source}."
     return text + f" sha256 {case_sha256(case)[:16]}."
+
+
+def cap_line(case: CaseConfig) -> str:
+    """The viscosity cap (eq. 2) and where it comes from: pinned, or following B tau_c."""
+    m = case.material
+    cap = m.viscosity_cap()
+    if m.cap_pinned:
+        if m.yield_stress == 0:
+            return f"viscosity cap: {cap:g} Pa s, pinned by material.max_viscosity."
+        return (f"viscosity cap: {cap:g} Pa s, pinned by material.max_viscosity "
+                f"(B tau_c = {m.regularization * m.yield_stress:g} Pa s): it stays {cap:g} Pa s "
+                f"when tau_c or B change (--set, a campaign sweep); leave the key out or write "
+                f'"auto" to make it follow B tau_c.')
+    if m.yield_stress > 0:
+        return (f"viscosity cap: {cap:g} Pa s = B tau_c (max_viscosity unset or \"auto\"): it "
+                f"follows material.yield_stress and material.regularization.")
+    if m.flow_index == 1:
+        return f"viscosity cap: {cap:g} Pa s = K (Newtonian, tau_c = 0: the cap never acts)."
+    return f"viscosity cap: {cap:g} Pa s = 100 K (power-law fluid, tau_c = 0)."
 
 
 def _wrap(text: str) -> str:

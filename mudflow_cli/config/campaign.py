@@ -10,6 +10,8 @@ A campaign (docs/campaigns.md, /work/shared/CASE-FORMAT.md) is
 and expands to variants x grid points (either may be absent). Every expanded run is validated
 as a case here, so a bad override is reported at load time naming the campaign file, the
 variant / grid key and the case error. No simulation, no I/O beyond reading the two TOML files.
+What is valid but probably not meant is a warning, not an error (``cap_warnings``: a sweep of
+tau_c or B over a pinned viscosity cap).
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from mudflow_cli.errors import UserError
 
 RUN_ID_LENGTH = 16          # hex digits of case_sha256 naming a run directory
 # coordinate names the merged dataset already uses; a grid key may not take them
-RESERVED_NAMES = frozenset({"run", "run_id", "variant", "gauge", "time", "gauge_x",
+RESERVED_NAMES = frozenset({"run", "run_id", "variant", "gauge", "gauge_name", "time",
+                            "elapsed_time", "gauge_x",
                             "arrival_time", "depth", "status", "status_reason", "steps",
                             "wall_time_s", "simulated_time_s", "case_toml",
                             "observed_arrival_time"})
@@ -125,6 +128,7 @@ class CampaignConfig:
     toml_text: str                  # campaign file verbatim (for the merged dataset)
     overrides: list[str] = field(default_factory=list)   # --set as given
     runs: list[RunSpec] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)    # not errors: see cap_warnings
 
     @property
     def name(self) -> str:
@@ -196,6 +200,8 @@ def load_campaign(path: str | Path, overrides: list[str] | None = None) -> Campa
     campaign = CampaignConfig(spec=spec, path=path, base_path=base_path, toml_text=text,
                               overrides=overrides)
     campaign.runs = expand_runs(spec, base_raw, src)
+    campaign.warnings = cap_warnings(spec, campaign.runs, src, base_path.name,
+                                     "material.max_viscosity" in set_keys)
     return campaign
 
 
@@ -251,6 +257,43 @@ def expand_runs(spec: CampaignFile, base_raw: dict, source: str) -> list[RunSpec
     if errors:
         raise UserError(errors)
     return runs
+
+
+CAP_KEY = "material.max_viscosity"
+CAP_FOLLOWS = ("material.yield_stress", "material.regularization")   # B tau_c, eq. 2
+
+
+def cap_warnings(spec: CampaignFile, runs: list[RunSpec], source: str, base_name: str,
+                 cap_from_set: bool = False) -> list[str]:
+    """Warnings for runs that differ in tau_c or B but share a pinned ``max_viscosity``.
+
+    The default cap is B tau_c (eq. 2 at zero shear rate) and follows a sweep of either; a
+    number in the base case (or a variant) holds it fixed, so such a sweep also changes the cap
+    relative to B tau_c. One line per shared cap value; none when the grid sweeps the cap itself.
+    """
+    if CAP_KEY in spec.grid:
+        return []
+    groups: dict[float, list[RunSpec]] = {}
+    for run in runs:
+        if run.case.material.cap_pinned:
+            groups.setdefault(run.case.material.max_viscosity, []).append(run)
+    pinning = {v.name for v in spec.variant if CAP_KEY in v.overrides}
+    lines = []
+    for cap, group in groups.items():
+        swept = [key for key in CAP_FOLLOWS
+                 if len({getattr(r.case.material, key.split(".")[1]) for r in group}) > 1]
+        if not swept:
+            continue
+        where = sorted({r.variant for r in group} & pinning)
+        origin = (("variant " + ", ".join(f"'{name}'" for name in where)) if where
+                  else ("--set" if cap_from_set else f"the base case {base_name}"))
+        bt = [r.case.material.regularization * r.case.material.yield_stress for r in group]
+        lines.append(
+            f"{source}: warning: {len(group)} runs sweep {' and '.join(swept)} (B tau_c = "
+            f"{min(bt):g} ... {max(bt):g} Pa s) but share {CAP_KEY} = {cap:g} Pa s pinned by "
+            f"{origin}: the cap does not follow B tau_c; leave the key out (or write \"auto\") "
+            f"to make it follow")
+    return lines
 
 
 def _build_case(base_raw: dict, ctx: str, *overrides: dict[str, Any]) -> CaseConfig:

@@ -41,7 +41,24 @@ class MaterialSection(TomlModel):
     consistency: float = Field(gt=0, description="K, Pa s^n (eq. 2)")
     flow_index: float = Field(gt=0, le=2, description="n, - (eq. 2)")
     regularization: float = Field(10.0, gt=0, description="B, s (eq. 2)")
-    max_viscosity: float | None = Field(None, gt=0, description="cap on eta, Pa s")
+    max_viscosity: float | None = Field(
+        None, gt=0, description='cap on eta, Pa s; absent or "auto" = B tau_c (viscosity_cap)')
+
+    @pydantic.field_validator("max_viscosity", mode="before")
+    @classmethod
+    def _auto_cap(cls, value: Any) -> Any:
+        """``"auto"`` means the default cap (B tau_c): stored as unset, so a case that writes
+        it has the same resolved TOML and hash as one that leaves the key out."""
+        if isinstance(value, str):
+            if value == "auto":
+                return None
+            raise ValueError('expected a number > 0 (Pa s) or "auto" (= B tau_c)')
+        return value
+
+    @property
+    def cap_pinned(self) -> bool:
+        """True when ``max_viscosity`` fixes the cap (it then ignores tau_c and B)."""
+        return self.max_viscosity is not None
 
     def viscosity_cap(self) -> float:
         """Upper bound on the effective viscosity eta (Pa s).
@@ -148,6 +165,14 @@ class NumericsSection(TomlModel):
     monaghan_strength: float = Field(
         0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
+    viscous_scheme: Literal["explicit", "implicit"] = Field(
+        "implicit", description="explicit: dt <= viscous_cfl rho h^2 / eta_max; implicit: "
+        "backward-Euler viscous step, dt set by the acoustic and force limits")
+    viscous_tolerance: float = Field(
+        1e-6, gt=0, lt=1, description="implicit: relative residual at which the viscous solve stops")
+    wall_impedance: Literal["none", "acoustic", "limited"] = Field(
+        "limited", description="Morris walls add the Riemann pressure of an approaching particle: "
+        "rho c |v_n| (acoustic) or rho min(3|v_n|, c) |v_n| (limited)")
     viscous_cfl: float = Field(0.125, gt=0, le=1, description="dt <= viscous_cfl rho h^2 / eta_max")
     force_cfl: float = Field(0.25, gt=0, le=1, description="dt <= force_cfl sqrt(h / |a|max)")
     wall_layers: int = Field(0, ge=0, description="0 = enough layers to fill the kernel support")

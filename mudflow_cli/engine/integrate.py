@@ -59,6 +59,29 @@ def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, x, y):
         y[i] = ys[i] + half * v[i]
 
 
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def implicit_rhs(nf, kind, u, v, ax, ay, avx, avy, dt, bx, by, gx, gy):
+    """Right-hand side b = v^n + dt a_nv of the implicit viscous kick and its starting guess
+    b + dt a_visc (a_visc of the previous step), implicit_viscosity.py eq. I1."""
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            continue
+        bx[i] = u[i] + dt * ax[i]
+        by[i] = v[i] + dt * ay[i]
+        gx[i] = bx[i] + dt * avx[i]
+        gy[i] = by[i] + dt * avy[i]
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def add_viscous(nf, kind, avx, avy, ax, ay):
+    """a = a_nv + A(w): the total acceleration of the step."""
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            continue
+        ax[i] += avx[i]
+        ay[i] += avy[i]
+
+
 @njit(cache=True)
 def wrap_periodic(nf, kind, x, y, per_x, per_y, x0, lx, y0, ly):
     """Bring fluid particles back into the periodic box."""

@@ -24,7 +24,10 @@ from mudflow_cli.engine.rheology import hb_viscosity, shear_rate
 
 BOUNDARY_MORRIS = 0
 BOUNDARY_MONAGHAN = 1
-SURFACE_SUPPORT = 0.8      # support = tr(M)/2 below this: the kernel is cut by a free surface
+SURFACE_SUPPORT = 0.8
+IMPEDANCE_NONE = 0         # wall pressure additions for an approaching particle (boundary.py)
+IMPEDANCE_ACOUSTIC = 1     # rho c |v_n|
+IMPEDANCE_LIMITED = 2      # rho min(3 |v_n|, c) |v_n|      # support = tr(M)/2 below this: the kernel is cut by a free surface
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -146,8 +149,12 @@ def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, ir
 def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
                   support, kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
-                  per_x, per_y, lx, ly, ax, ay):
-    """Pass 2 over fluid targets: total acceleration of each fluid particle."""
+                  per_x, per_y, lx, ly, viscous, impedance, ax, ay):
+    """Pass 2 over fluid targets: total acceleration of each fluid particle; without `viscous`
+    the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar friction) are left out, for the
+    implicit viscous step (implicit_viscosity.py). With `impedance` a Morris wall particle adds
+    the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a fluid particle approaching the
+    wall to its pressure (boundary.py, eq. W2)."""
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
     for t in prange(n_fluid_targets):
@@ -161,6 +168,7 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
         mi = mass[i]
         etai = eta[i]
         surface = support[i] < SURFACE_SUPPORT
+        zi = c / iri                    # acoustic impedance rho_i c of the fluid particle
         axi = gx
         ayi = gy
         for k in range(start[t], start[t + 1]):
@@ -181,7 +189,7 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                     ayi += fy
                     # the fluid's own viscosity against the boundary particle at rest (no-slip
                     # friction; it also damps the normal oscillation of the repulsion)
-                    if f != 0.0:
+                    if viscous and f != 0.0:
                         fx, fy = morris_pair(mj, etai, iri, etai, 1.0 / rho0, ui, vi, r2,
                                              eps_visc, f)
                         axi += fx
@@ -205,17 +213,27 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                 txyj = txy[j]
                 tyyj = tyy[j]
             irj = irho[j]
+            prj = prho2[j]
+            if wall and impedance != IMPEDANCE_NONE:
+                vn = ui * wnx[j] + vi * wny[j]          # n into the fluid: approaching if < 0
+                if vn < 0.0:
+                    if impedance == IMPEDANCE_ACOUSTIC:
+                        prj -= zi * vn * irj * irj
+                    else:                               # beta = min(3 |v_n|, c)
+                        prj += min(-3.0 * vn, c) * zi / c * (-vn) * irj * irj
             if wall and surface:
                 # a free-surface particle on a wall (a layer one or two particles thick) counts
                 # at least the wall pressure: see boundary.py
-                fx, fy = pressure_pair(mj, max(pri, prho2[j]), prho2[j], dx, dy, f)
+                fx, fy = pressure_pair(mj, max(pri, prho2[j]), prj, dx, dy, f)
             else:
-                fx, fy = pressure_pair(mj, pri, prho2[j], dx, dy, f)
+                fx, fy = pressure_pair(mj, pri, prj, dx, dy, f)
             axi += fx
             ayi += fy
             vxij = ui - uj
             vyij = vi - vj
-            if momentum == MORRIS:
+            if not viscous:
+                pass
+            elif momentum == MORRIS:
                 fx, fy = morris_pair(mj, etai, iri, etaj, irj, vxij, vyij, r2, eps_visc, f)
             elif momentum == CLEARY:
                 fx, fy = cleary_pair(mj, etai, iri, etaj, irj, vxij, vyij, dx, dy, r2, eps_visc,
@@ -223,8 +241,9 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
             else:
                 fx, fy = stress_pair(mj, iri, txx[i], txy[i], tyy[i], irj, txxj, txyj, tyyj,
                                      dx, dy, f)
-            axi += fx
-            ayi += fy
+            if viscous:
+                axi += fx
+                ayi += fy
             if alpha > 0.0 or beta > 0.0:
                 fx, fy = artificial_viscosity_pair(mj, iri, irj, c, h, alpha, beta, vxij, vyij,
                                                    dx, dy, r2, eps, f)

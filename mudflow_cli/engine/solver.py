@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mudflow_cli.engine import boundary, cells, integrate, momentum, rates
+from mudflow_cli.engine.implicit_viscosity import ViscousSolver
 
 MOMENTUM = {"stress": momentum.STRESS, "cleary": momentum.CLEARY, "morris": momentum.MORRIS}
 BOUNDARY = {"morris": rates.BOUNDARY_MORRIS, "monaghan": rates.BOUNDARY_MONAGHAN}
@@ -21,6 +22,9 @@ WALL_VELOCITY = {"extrapolated": boundary.WALL_EXTRAPOLATED, "zero": boundary.WA
 STATUS_TEXT = {integrate.NAN: "non-finite position, velocity or density",
                integrate.DENSITY: "density left the allowed band",
                integrate.LEAK: "a fluid particle went through a wall"}
+VISCOUS_SCHEMES = ("explicit", "implicit")
+WALL_IMPEDANCE = {"none": rates.IMPEDANCE_NONE, "acoustic": rates.IMPEDANCE_ACOUSTIC,
+                  "limited": rates.IMPEDANCE_LIMITED}
 
 
 @dataclass
@@ -73,6 +77,10 @@ class EngineOptions:
     outflow_x: float = math.inf             # fluid beyond this is removed
     leak_box: tuple[float, float, float] = (-math.inf, math.inf, -math.inf)  # xmin, xmax, ymin
     density_band: float = 0.25
+    viscous_scheme: str = "explicit"        # "explicit" | "implicit" (implicit_viscosity.py)
+    viscous_tolerance: float = 1e-6         # relative residual of the implicit solve
+    viscous_max_iterations: int = 200
+    wall_impedance: str = "none"            # "none" | "acoustic" | "limited" (boundary.py)
 
 
 @dataclass
@@ -133,6 +141,19 @@ class Engine:
         self.irho = np.zeros(n)
         self.prho2 = np.zeros(n)
         self.support = np.ones(n)
+        self.avx = np.zeros(n)                       # viscous acceleration A(w) (implicit)
+        self.avy = np.zeros(n)
+        if o.viscous_scheme not in VISCOUS_SCHEMES:
+            raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}")
+        self.implicit = o.viscous_scheme == "implicit"
+        self.viscous_solver = (ViscousSolver(n, o.viscous_tolerance, o.viscous_max_iterations)
+                               if self.implicit else None)
+        self.viscous_iterations = 0                  # implicit: total and largest per step
+        self.viscous_iterations_max = 0
+        self.bx = np.zeros(n)
+        self.by = np.zeros(n)
+        self.gxs = np.zeros(n)
+        self.gys = np.zeros(n)
         self.ids = np.arange(self.nf)                # input index of the particle in each slot
         self.xs = self.x.copy()
         self.ys = self.y.copy()
@@ -149,7 +170,7 @@ class Engine:
         self.status_reason = ""
         self._lists_valid = False
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
-                        "integrate": 0.0}           # wall seconds per phase (benchmarks)
+                        "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._build_lists(self.x, self.y)
         self._forces(self.x, self.y, self.u, self.v, self.rho)
 
@@ -166,7 +187,7 @@ class Engine:
         return lo, rc, int((float(coord[live].max()) - lo) // rc) + 1
 
     _FLUID_ARRAYS = ("x", "y", "u", "v", "rho", "mass", "kind", "ax", "ay", "drho", "eta", "txx",
-                     "txy", "tyy", "xs", "ys", "us", "vs", "rhos", "support", "ids")
+                     "txy", "tyy", "xs", "ys", "us", "vs", "rhos", "support", "ids", "avx", "avy")
 
     def _sort_fluid(self, x, y, xmin, cellx, ncx, ymin, celly, ncy):
         """Renumber the fluid particles in cell order (column by column, as the initial lattice):
@@ -244,7 +265,7 @@ class Engine:
             self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c,
             o.rho0, self.gx, self.gy, o.alpha, o.beta, self.momentum, self.boundary,
             self.wall_mode, o.theta_max, o.mk_strength / o.mk_beta, self.per_x, self.per_y,
-            self.lx, self.ly,
+            self.lx, self.ly, not self.implicit, WALL_IMPEDANCE[o.wall_impedance],
             self.ax, self.ay)
         t3 = time.perf_counter()
         tm = self.timings
@@ -258,7 +279,10 @@ class Engine:
         r = integrate.time_step(self.nf, self.kind, self.u, self.v, self.ax, self.ay, self.eta,
                                 o.h, self.c, o.rho0, o.cfl, o.viscous_cfl, o.force_cfl,
                                 1.0 / 3.0 if self.momentum == momentum.CLEARY else 1.0)
-        return StepInfo(*r)
+        info = StepInfo(*r)
+        if self.implicit:               # the viscous limit does not apply (implicit_viscosity.py)
+            info.dt = min(info.dt_acoustic, info.dt_force)
+        return info
 
     def step(self, dt: float) -> bool:
         """Advance by dt [s]. Returns False (and sets status) if the state went bad."""
@@ -275,6 +299,8 @@ class Engine:
                 self.lx, self.ly) > half_skin * half_skin:
             self._build_lists(self.xs, self.ys)
         self._forces(self.xs, self.ys, self.us, self.vs, self.rhos)
+        if self.implicit and not self._implicit_kick(dt):
+            return False
         integrate.corrector(nf, self.kind, self.xs, self.ys, self.u, self.v, self.rho, self.ax,
                             self.ay, self.drho, dt, self.x, self.y)
         self._wrap(self.x, self.y)
@@ -295,6 +321,27 @@ class Engine:
                 f"{STATUS_TEXT[code]}: fluid particle {self.ids[idx]} at x = {self.x[idx]:.4g} m, "
                 f"y = {self.y[idx]:.4g} m, rho = {self.rho[idx]:.5g} kg/m3, "
                 f"t = {self.time:.6g} s, step {self.steps}")
+            return False
+        return True
+
+    def _implicit_kick(self, dt: float) -> bool:
+        """Solve eq. I1 of implicit_viscosity.py; a = a_nv + A(w) in (ax, ay)."""
+        t0 = time.perf_counter()
+        solver = self.viscous_solver
+        integrate.implicit_rhs(self.nf, self.kind, self.u, self.v, self.ax, self.ay, self.avx,
+                               self.avy, dt, self.bx, self.by, self.gxs, self.gys)
+        ok, iterations, residual = solver.solve(self, dt, self.xs, self.ys, self.bx, self.by,
+                                                self.gxs, self.gys)
+        self.viscous_iterations += iterations
+        self.viscous_iterations_max = max(self.viscous_iterations_max, iterations)
+        integrate.add_viscous(self.nf, self.kind, self.avx, self.avy, self.ax, self.ay)
+        self.timings["viscous"] += time.perf_counter() - t0
+        if not ok:
+            self.status = "unstable"
+            self.status_reason = (
+                f"the implicit viscous solve did not converge: relative residual {residual:.3g} "
+                f"after {iterations} iterations (tolerance {self.o.viscous_tolerance:g}), "
+                f"t = {self.time:.6g} s, step {self.steps + 1}")
             return False
         return True
 

@@ -2,8 +2,9 @@
 
 One ``mudsph run`` gives one netCDF-4 file with the gauge records (depth history, arrival times),
 optional particle snapshots, and the provenance needed to reproduce the run (the resolved case
-TOML verbatim, its SHA-256, mudsph and Numba versions). CF-1.10 metadata: every variable carries
-``units`` and ``long_name`` (plus ``standard_name`` where CF has one).
+TOML verbatim, its SHA-256, mudsph and Numba versions). CF-1.8 metadata: every variable carries
+``units`` and ``long_name``; the file layout (gauge names as an auxiliary coordinate, times as
+``elapsed_time`` in s since the gate opened) is io/cf.py's encoding.
 """
 
 from __future__ import annotations
@@ -18,12 +19,13 @@ import xarray as xr
 
 from mudflow_cli import __version__
 from mudflow_cli.errors import UserError
+from mudflow_cli.io import cf
 from mudflow_cli.io.atomic import atomic_target
 from mudflow_cli.records import RunRecord, Snapshot
 
 __all__ = ["build_run_dataset", "write_netcdf_atomic", "open_mudsph_dataset", "PARTICLE_FIELDS"]
 
-CONVENTIONS = "CF-1.10"
+CONVENTIONS = cf.CONVENTIONS
 REFERENCES = (
     "Pasculli, Minatti, Audisio & Sciarra, Insights on the application of some current SPH "
     "approaches for the study of muddy debris flow; Laigle & Coussot (1997)"
@@ -38,6 +40,14 @@ PARTICLE_FIELDS = {
     "pressure": ("particle_pressure", "Pa", "fluid particle pressure (eq. 7)"),
     "density": ("particle_density", "kg/m3", "fluid particle density"),
     "viscosity": ("particle_viscosity", "Pa s", "fluid particle effective viscosity (eq. 2, capped)"),
+}
+
+# the gauge sampling axis (and the snapshot times): seconds after the gate opened, plain floats
+ELAPSED_TIME_ATTRS = {
+    "units": "s",
+    "long_name": "gauge sampling time since the gate opened",
+    "comment": "seconds after the gate opened (t = 0); not a calendar time, hence no "
+               "standard_name time and no 'since' units (docs/architecture.md, CF conventions)",
 }
 
 _COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
@@ -115,13 +125,8 @@ def build_run_dataset(
             np.array(names, dtype=object),
             {"long_name": "gauge name", "units": "1", "cf_role": "timeseries_id"},
         ),
-        "time": xr.Variable(
-            ("time",),
-            times,
-            {"units": "s", "long_name": "gauge sampling time since the gate opened", "standard_name": "time"},
-        ),
+        "elapsed_time": xr.Variable(("elapsed_time",), times, dict(ELAPSED_TIME_ATTRS)),
     }
-    coords["time"].encoding["_FillValue"] = None  # CF: no missing values in coordinates
     data_vars = {
         "gauge_x": xr.Variable(
             ("gauge",), gauge_x, {"units": "m", "long_name": "gauge position along the bed from the gate"}
@@ -136,7 +141,7 @@ def build_run_dataset(
             },
         ),
         "depth": xr.Variable(
-            ("time", "gauge"),
+            ("elapsed_time", "gauge"),
             depths,
             {"units": "m", "long_name": "free-surface depth normal to the bed at the gauge"},
         ),
@@ -201,9 +206,9 @@ def build_run_dataset(
         coords["snapshot_time"] = xr.Variable(
             ("snapshot",),
             np.array([float(s.time) for s in snapshots], dtype=np.float64),
-            {"units": "s", "long_name": "particle snapshot time since the gate opened", "standard_name": "time"},
+            {"units": "s", "long_name": "particle snapshot time since the gate opened",
+             "comment": ELAPSED_TIME_ATTRS["comment"]},
         )
-        coords["snapshot_time"].encoding["_FillValue"] = None
         data_vars.update(_snapshot_variables(snapshots))
 
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
@@ -225,7 +230,8 @@ def _default_encoding(ds: xr.Dataset) -> dict:
 
 
 def _write_file(ds: xr.Dataset, path: Path) -> None:
-    """Write ds to path as netCDF-4 (the step that the atomic writer protects)."""
+    """Write ds to path as CF-1.8 netCDF-4 (io/cf.py; the step the atomic writer protects)."""
+    ds = cf.encode(ds)
     ds.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=_default_encoding(ds))
 
 
@@ -243,6 +249,9 @@ def write_netcdf_atomic(ds: xr.Dataset, path) -> Path:
 def open_mudsph_dataset(path) -> xr.Dataset:
     """Read a mudsph dataset (run, campaign or scored) fully into memory; the file is closed.
 
+    Decoded by io/cf.py: ``gauge`` is the string index coordinate again (``.sel(gauge="G1")``),
+    and files of earlier versions get the current names (``time`` -> ``elapsed_time``).
+
     Raises UserError "PATH: no such file", "PATH: not a netCDF file" or
     "PATH: not a mudsph dataset (no mudsph_kind attribute)".
     """
@@ -255,4 +264,4 @@ def open_mudsph_dataset(path) -> xr.Dataset:
         raise UserError(f"{path}: not a netCDF file") from None
     if "mudsph_kind" not in ds.attrs:
         raise UserError(f"{path}: not a mudsph dataset (no mudsph_kind attribute)")
-    return ds
+    return cf.decode(ds)

@@ -1,0 +1,580 @@
+"""Implicit (backward-Euler) viscous step: the viscous terms of eqs. 4, 5, 6 solved for v^(n+1).
+
+With the viscosity eta (eq. 2, from the velocity gradient of v^n), the densities and the pair
+geometry frozen at the predictor state r* of the step (integrate.py), the viscous acceleration
+is a linear operator A of the velocity field, and the kick of the step becomes
+
+    w - dt A(w) = b,   b = v^n + dt a_nv,   v^(n+1) = v^n + dt (a_nv + A(w))          (I1)
+
+a_nv the non-viscous acceleration (pressure, eq. 8, gravity, Monaghan–Kajtar repulsion).
+Writing the final kick with A(w) (not v^(n+1) = w) keeps total momentum exact to round-off
+whatever the solver tolerance: A is a sum of pairwise-antisymmetric terms.
+
+Operators (gather form; F = (1/r) dW/dr < 0; H = eta_i eta_j / (eta_i + eta_j)):
+- eq. 6:  A_i(w) = sum_j s_ij (w_i - w_j),              s_ij = 4 m_j H F r^2/(r^2+eps) / (rho_i rho_j)
+- eq. 4:  A_i(w) = sum_j s_ij ((w_i - w_j) . r_ij) r_ij, s_ij = 16 m_j H F / ((r^2+eps) rho_i rho_j)
+- eq. 5:  A_i(w) = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij, tau = 2 eta D'(L(w)), L(w)
+  the (renormalised) velocity gradient of pass 1 with the correction matrix frozen.
+Walls enter as in the explicit pass: a Morris wall particle shows the velocity of eq. 10,
+w_b = -theta' w_i (theta' = theta for "extrapolated", theta - 1 for "morris1997", 0 for "zero"),
+so its pair adds s (1 + theta') w_i to the diagonal; for "adami" w_b is the mirrored kernel average
+of the fluid's w around the wall particle, recomputed at every operator application. A
+Monaghan–Kajtar boundary particle is a particle at rest with the fluid's own viscosity (eq. 6 form).
+
+For eqs. 4 and 6, m_i s_ij is symmetric in (i, j), so M (I - dt A) is symmetric positive definite
+(M the particle masses) and the system is solved by conjugate gradients in the mass inner
+product with a 2 x 2 block-Jacobi preconditioner; eq. 5 is not symmetric (renormalisation,
+rho_i^2 vs rho_i rho_j) and uses BiCGSTAB with the same kind of preconditioner (the eq. 6
+diagonal). Both start from b + dt a_visc of the previous step. The nonlinearity of eta(gdot) is
+lagged (Picard, eta from v^n): the same eta the explicit scheme uses for the step.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from mudflow_cli.engine.boundary import WALL_ADAMI, WALL_MORRIS1997, WALL_ZERO
+from mudflow_cli.engine.cells import WALL, min_image
+from mudflow_cli.engine.flags import FASTMATH
+from mudflow_cli.engine.kernel import kernel_w
+from mudflow_cli.engine.momentum import CLEARY, MORRIS, STRESS, harmonic_pair
+
+MORRIS_BOUNDARY = 0          # rates.BOUNDARY_MORRIS (not imported: rates imports nothing here)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf):
+    """theta' of w_b = -theta' w_f (eq. 10 and its variants; boundary.wall_velocity)."""
+    if mode == WALL_ZERO:
+        return 0.0
+    d_w = off - (nx * xw + ny * yw)
+    d_f = nx * xf + ny * yf - off
+    if d_f > 0.0:
+        theta = 1.0 + d_w / d_f
+        if theta > theta_max:
+            theta = theta_max
+    else:
+        theta = theta_max
+    if mode == WALL_MORRIS1997:
+        theta -= 1.0
+    return theta
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def pair_coefficients(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, irho, kind,
+                      wnx, wny, woff, eta, h, rho0, momentum, boundary, wall_mode, theta_max,
+                      per_x, per_y, lx, ly, wx, wy, u_wall, v_wall, coef, wfac, pxx, pxy, pyy,
+                      ox, oy):
+    """Frozen coefficients of A: coef[k] = s_ij of the pair (eq. 6 form for eq. 5), wfac[k] =
+    1 + theta' for a wall pair (0 for "adami", whose wall velocity is recomputed), the 2 x 2
+    diagonal block of -A per particle, (pxx, pxy, pyy) >= 0, for the preconditioner, and
+    (ox, oy) = A(w) of the starting guess w (eqs. 4, 6; the same sums as apply_pair_operator)."""
+    eps_visc = 1e-6 * h * h
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        xi = x[i]
+        yi = y[i]
+        iri = irho[i]
+        etai = eta[i]
+        wxi = wx[i]
+        wyi = wy[i]
+        dxx = 0.0
+        dxy = 0.0
+        dyy = 0.0
+        axi = 0.0
+        ayi = 0.0
+        for k in range(start[t], start[t + 1]):
+            f = fcache[k]
+            coef[k] = 0.0
+            wfac[k] = 0.0
+            if f == 0.0:
+                continue
+            j = nbr[k]
+            dx = xi - x[j]
+            dy = yi - y[j]
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+            r2 = dx * dx + dy * dy
+            wall = kind[j] == WALL
+            if wall:
+                if boundary != MORRIS_BOUNDARY:
+                    # Monaghan–Kajtar particle at rest, the fluid's viscosity, eq. 6 form
+                    s = mass[j] * 4.0 * harmonic_pair(etai, etai) * f * iri / rho0 * r2 \
+                        / (r2 + eps_visc)
+                    coef[k] = s
+                    wfac[k] = 1.0
+                    dxx -= s
+                    dyy -= s
+                    axi += s * wxi
+                    ayi += s * wyi
+                    continue
+                etaj = etai
+                if wall_mode == WALL_ADAMI:
+                    fac = 1.0                  # diagonal of (w_i - w_b), w_b recomputed
+                else:
+                    fac = 1.0 + wall_theta(wall_mode, theta_max, wnx[j], wny[j], woff[j],
+                                           x[j], y[j], xi, yi)
+            else:
+                etaj = eta[j]
+                fac = 1.0
+            if wall:
+                if wall_mode == WALL_ADAMI:
+                    wfac[k] = 0.0
+                    dwx = wxi - u_wall[j]
+                    dwy = wyi - v_wall[j]
+                else:
+                    wfac[k] = fac
+                    dwx = fac * wxi
+                    dwy = fac * wyi
+            else:
+                dwx = wxi - wx[j]
+                dwy = wyi - wy[j]
+            if momentum == CLEARY:
+                s = mass[j] * 16.0 * harmonic_pair(etai, etaj) * iri * irho[j] * f \
+                    / (r2 + eps_visc)
+                coef[k] = s
+                dxx -= fac * s * dx * dx
+                dxy -= fac * s * dx * dy
+                dyy -= fac * s * dy * dy
+                q = s * (dwx * dx + dwy * dy)
+                axi += q * dx
+                ayi += q * dy
+            else:
+                s = mass[j] * 4.0 * harmonic_pair(etai, etaj) * f * iri * irho[j] * r2 \
+                    / (r2 + eps_visc)
+                coef[k] = s
+                dxx -= fac * s
+                dyy -= fac * s
+                axi += s * dwx
+                ayi += s * dwy
+        pxx[i] = dxx
+        pxy[i] = dxy
+        pyy[i] = dyy
+        ox[i] = axi
+        oy[i] = ayi
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def adami_wall_velocity(n_fluid_targets, targets, start, nbr, x, y, wx, wy, h, per_x, per_y,
+                        lx, ly, u_wall, v_wall):
+    """w_b = -sum_f w_f W_bf / sum_f W_bf of every wall target (boundary.wall_pressure_pass)."""
+    nt = targets.size
+    for t in prange(n_fluid_targets, nt):
+        w = targets[t]
+        sw = 0.0
+        su = 0.0
+        sv = 0.0
+        for k in range(start[t], start[t + 1]):
+            j = nbr[k]
+            dx = x[w] - x[j]
+            dy = y[w] - y[j]
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+            wk = kernel_w(math.sqrt(dx * dx + dy * dy), h)
+            sw += wk
+            su += wx[j] * wk
+            sv += wy[j] * wk
+        if sw > 0.0:
+            u_wall[w] = -su / sw
+            v_wall[w] = -sv / sw
+        else:
+            u_wall[w] = 0.0
+            v_wall[w] = 0.0
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, kind, wx, wy,
+                        u_wall, v_wall, momentum, adami, per_x, per_y, lx, ly, ox, oy):
+    """(ox, oy) = A(w) for eqs. 4 and 6 (and the Monaghan–Kajtar boundary) [m/s^2]."""
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        wxi = wx[i]
+        wyi = wy[i]
+        axi = 0.0
+        ayi = 0.0
+        for k in range(start[t], start[t + 1]):
+            s = coef[k]
+            if s == 0.0:
+                continue
+            j = nbr[k]
+            if kind[j] == WALL:
+                fac = wfac[k]
+                if fac != 0.0:
+                    dwx = fac * wxi
+                    dwy = fac * wyi
+                elif adami:
+                    dwx = wxi - u_wall[j]
+                    dwy = wyi - v_wall[j]
+                else:
+                    dwx = wxi
+                    dwy = wyi
+            else:
+                dwx = wxi - wx[j]
+                dwy = wyi - wy[j]
+            if momentum == CLEARY:
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+                q = s * (dwx * dx + dwy * dy)
+                axi += q * dx
+                ayi += q * dy
+            else:
+                axi += s * dwx
+                ayi += s * dwy
+        ox[i] = axi
+        oy[i] = ayi
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, per_x, per_y,
+                     lx, ly, correct, mixx, mixy, miyy):
+    """M_i^-1 of the renormalised velocity gradient (rates.density_strain_pass), frozen for
+    eq. 5; the identity where the correction is off or det M <= 0.05."""
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        mxx = 0.0
+        mxy = 0.0
+        myy = 0.0
+        for k in range(start[t], start[t + 1]):
+            f = fcache[k]
+            if f == 0.0:
+                continue
+            j = nbr[k]
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+            vf = vol[j] * f
+            mxx -= vf * dx * dx
+            mxy -= vf * dx * dy
+            myy -= vf * dy * dy
+        det = mxx * myy - mxy * mxy
+        if correct and det > 0.05:
+            mixx[i] = myy / det
+            mixy[i] = -mxy / det
+            miyy[i] = mxx / det
+        else:
+            mixx[i] = 1.0
+            mixy[i] = 0.0
+            miyy[i] = 1.0
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kind, wx, wy,
+              u_wall, v_wall, adami, eta, mixx, mixy, miyy, per_x, per_y, lx, ly,
+              txx, txy, tyy):
+    """tau = 2 eta D'(L(w)) with L(w) the gradient of pass 1 (walls at w_b), M^-1 frozen."""
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        wxi = wx[i]
+        wyi = wy[i]
+        lxx = 0.0
+        lxy = 0.0
+        lyx = 0.0
+        lyy = 0.0
+        for k in range(start[t], start[t + 1]):
+            f = fcache[k]
+            if f == 0.0:
+                continue
+            j = nbr[k]
+            if kind[j] == WALL:
+                if adami:
+                    dux = u_wall[j] - wxi
+                    duy = v_wall[j] - wyi
+                else:
+                    fac = wfac[k]               # w_b - w_i = -(1 + theta') w_i
+                    dux = -fac * wxi
+                    duy = -fac * wyi
+            else:
+                dux = wx[j] - wxi
+                duy = wy[j] - wyi
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+            vf = vol[j] * f
+            lxx += vf * dux * dx
+            lxy += vf * dux * dy
+            lyx += vf * duy * dx
+            lyy += vf * duy * dy
+        ixx = mixx[i]
+        ixy = mixy[i]
+        iyy = miyy[i]
+        lxx, lxy = lxx * ixx + lxy * ixy, lxx * ixy + lxy * iyy
+        lyx, lyy = lyx * ixx + lyy * ixy, lyx * ixy + lyy * iyy
+        e = eta[i]
+        txx[i] = e * (lxx - lyy)
+        txy[i] = e * (lxy + lyx)
+        tyy[i] = -e * (lxx - lyy)
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def stress_divergence(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, irho, kind,
+                      txx, txy, tyy, per_x, per_y, lx, ly, ox, oy):
+    """eq. 5 deviatoric term, a_i = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij; a wall
+    particle shows the fluid particle's stress (as in rates.momentum_pass)."""
+    for t in prange(n_fluid_targets):
+        i = targets[t]
+        ai = irho[i] * irho[i]
+        axi = 0.0
+        ayi = 0.0
+        for k in range(start[t], start[t + 1]):
+            f = fcache[k]
+            if f == 0.0:
+                continue
+            j = nbr[k]
+            aj = irho[j] * irho[j]
+            if kind[j] == WALL:
+                sxx = txx[i] * (ai + aj)
+                sxy = txy[i] * (ai + aj)
+                syy = tyy[i] * (ai + aj)
+            else:
+                sxx = txx[i] * ai + txx[j] * aj
+                sxy = txy[i] * ai + txy[j] * aj
+                syy = tyy[i] * ai + tyy[j] * aj
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
+            s = mass[j] * f
+            axi += s * (sxx * dx + sxy * dy)
+            ayi += s * (sxy * dx + syy * dy)
+        ox[i] = axi
+        oy[i] = ayi
+
+
+# -- vector kernels of the Krylov solvers (over the live fluid slots `idx`) --------------------
+
+@njit(cache=True, fastmath=FASTMATH)
+def mdot(idx, m, ax, ay, bx, by):
+    """sum_i m_i a_i . b_i, serial (a fixed summation order: the same bits on any thread count)."""
+    s = 0.0
+    for t in range(idx.size):
+        i = idx[t]
+        s += m[i] * (ax[i] * bx[i] + ay[i] * by[i])
+    return s
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def residual_op(idx, dt, wx, wy, awx, awy, bx, by, rx, ry):
+    """r = b - (w - dt A w)."""
+    for t in prange(idx.size):
+        i = idx[t]
+        rx[i] = bx[i] - (wx[i] - dt * awx[i])
+        ry[i] = by[i] - (wy[i] - dt * awy[i])
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def op_from(idx, dt, px, py, apx, apy, qx, qy):
+    """q = p - dt A p."""
+    for t in prange(idx.size):
+        i = idx[t]
+        qx[i] = px[i] - dt * apx[i]
+        qy[i] = py[i] - dt * apy[i]
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def precondition(idx, dt, pxx, pxy, pyy, rx, ry, zx, zy):
+    """z = P^-1 r, P_i = I + dt (pxx, pxy; pxy, pyy) the 2 x 2 diagonal block of I - dt A."""
+    for t in prange(idx.size):
+        i = idx[t]
+        a = 1.0 + dt * pxx[i]
+        b = dt * pxy[i]
+        d = 1.0 + dt * pyy[i]
+        det = a * d - b * b
+        zx[i] = (d * rx[i] - b * ry[i]) / det
+        zy[i] = (a * ry[i] - b * rx[i]) / det
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def axpy2(idx, alpha, px, py, yx, yy):
+    """y += alpha p."""
+    for t in prange(idx.size):
+        i = idx[t]
+        yx[i] += alpha * px[i]
+        yy[i] += alpha * py[i]
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def xpby2(idx, beta, zx, zy, px, py):
+    """p = z + beta p."""
+    for t in prange(idx.size):
+        i = idx[t]
+        px[i] = zx[i] + beta * px[i]
+        py[i] = zy[i] + beta * py[i]
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def combine(idx, a, ax, ay, b, bx, by, ox, oy):
+    """o = a * x_a + b * x_b."""
+    for t in prange(idx.size):
+        i = idx[t]
+        ox[i] = a * ax[i] + b * bx[i]
+        oy[i] = a * ay[i] + b * by[i]
+
+
+class ViscousSolver:
+    """Solves (I1) for one step: `solve(engine, dt, bx, by)` -> (converged, iterations, residual),
+    leaving A(w) in engine.avx, engine.avy. Holds work arrays only; all state is the engine's."""
+
+    def __init__(self, n, tolerance=1e-6, max_iterations=200):
+        self.tol = float(tolerance)
+        self.max_it = int(max_iterations)
+        z = np.zeros
+        self.wx, self.wy = z(n), z(n)
+        self.rx, self.ry = z(n), z(n)
+        self.zx, self.zy = z(n), z(n)
+        self.px, self.py = z(n), z(n)
+        self.qx, self.qy = z(n), z(n)
+        self.sx, self.sy = z(n), z(n)       # BiCGSTAB
+        self.tx, self.ty = z(n), z(n)
+        self.r0x, self.r0y = z(n), z(n)
+        self.apx, self.apy = z(n), z(n)
+        self.awx, self.awy = z(n), z(n)     # A(w) of the current iterate
+        self.pxx, self.pxy, self.pyy = z(n), z(n), z(n)
+        self.mixx, self.mixy, self.miyy = z(n), z(n), z(n)
+        self.txx, self.txy, self.tyy = z(n), z(n), z(n)
+        self.uw, self.vw = z(n), z(n)
+        self.coef = z(0)
+        self.wfac = z(0)
+
+    # -- the operator A ------------------------------------------------------------------------
+    def prepare(self, e, x, y, wx, wy):
+        """Freeze the pair coefficients at the predictor state (x, y) of engine e, and put
+        A(w) of the starting guess w in (self.awx, self.awy)."""
+        if self.coef.size != e.nbr.size:
+            self.coef = np.zeros(e.nbr.size)
+            self.wfac = np.zeros(e.nbr.size)
+        o = e.o
+        self._x, self._y = x, y
+        self._adami = e.boundary == MORRIS_BOUNDARY and e.wall_mode == WALL_ADAMI
+        if self._adami:
+            adami_wall_velocity(e.n_fluid_targets, e.targets, e.start, e.nbr, x, y, wx, wy,
+                                o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
+        pair_coefficients(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y, e.mass,
+                          e.irho, e.kind, e.wnx, e.wny, e.woff, e.eta, o.h, o.rho0,
+                          MORRIS if e.momentum == STRESS else e.momentum, e.boundary,
+                          e.wall_mode, o.theta_max, e.per_x, e.per_y, e.lx, e.ly, wx, wy,
+                          self.uw, self.vw, self.coef, self.wfac, self.pxx, self.pxy, self.pyy,
+                          self.awx, self.awy)
+        if e.momentum == STRESS:
+            gradient_inverse(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
+                             e.vol, e.per_x, e.per_y, e.lx, e.ly, o.gradient_correction,
+                             self.mixx, self.mixy, self.miyy)
+            self.apply(e, wx, wy, self.awx, self.awy)
+
+    def apply(self, e, wx, wy, ox, oy):
+        """(ox, oy) = A(w) [m/s^2]."""
+        x, y = self._x, self._y
+        if self._adami:
+            adami_wall_velocity(e.n_fluid_targets, e.targets, e.start, e.nbr, x, y, wx, wy,
+                                e.o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
+        if e.momentum == STRESS:
+            stress_of(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, self.wfac, x, y,
+                      e.vol, e.kind, wx, wy, self.uw, self.vw, self._adami, e.eta, self.mixx,
+                      self.mixy, self.miyy, e.per_x, e.per_y, e.lx, e.ly,
+                      self.txx, self.txy, self.tyy)
+            stress_divergence(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
+                              e.mass, e.irho, e.kind, self.txx, self.txy, self.tyy,
+                              e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+        else:
+            apply_pair_operator(e.n_fluid_targets, e.targets, e.start, e.nbr, self.coef,
+                                self.wfac, x, y, e.kind, wx, wy, self.uw, self.vw, e.momentum,
+                                self._adami, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+
+    # -- the solve -----------------------------------------------------------------------------
+    def solve(self, e, dt, x, y, bx, by, guess_x, guess_y):
+        """w - dt A w = b from the guess, A frozen at (x, y); returns (converged, iterations,
+        relative residual) and leaves A(w) in (e.avx, e.avy). A(w) is carried along the
+        iterations (A w_k+1 = A w_k + alpha A p_k), so it costs no extra operator application;
+        every A p is a sum of antisymmetric pair terms, so A(w) conserves momentum to round-off."""
+        idx = e.targets[: e.n_fluid_targets]
+        m = e.mass
+        wx, wy = self.wx, self.wy
+        combine(idx, 1.0, guess_x, guess_y, 0.0, guess_x, guess_y, wx, wy)
+        self.prepare(e, x, y, wx, wy)
+        bnorm = math.sqrt(mdot(idx, m, bx, by, bx, by))
+        if bnorm == 0.0:
+            ok, it, res = True, 0, 0.0
+            combine(idx, 0.0, bx, by, 0.0, bx, by, self.awx, self.awy)
+        elif e.momentum == STRESS:
+            ok, it, res = self._bicgstab(e, idx, m, dt, bx, by, bnorm)
+        else:
+            ok, it, res = self._cg(e, idx, m, dt, bx, by, bnorm)
+        combine(idx, 1.0, self.awx, self.awy, 0.0, self.awx, self.awy, e.avx, e.avy)
+        return ok, it, res
+
+    def _cg(self, e, idx, m, dt, bx, by, bnorm):
+        wx, wy, rx, ry, zx, zy = self.wx, self.wy, self.rx, self.ry, self.zx, self.zy
+        px, py, qx, qy, apx, apy = self.px, self.py, self.qx, self.qy, self.apx, self.apy
+        awx, awy = self.awx, self.awy
+        residual_op(idx, dt, wx, wy, awx, awy, bx, by, rx, ry)
+        res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+        if res <= self.tol:
+            return True, 0, res
+        precondition(idx, dt, self.pxx, self.pxy, self.pyy, rx, ry, zx, zy)
+        combine(idx, 1.0, zx, zy, 0.0, zx, zy, px, py)
+        rz = mdot(idx, m, rx, ry, zx, zy)
+        for it in range(1, self.max_it + 1):
+            self.apply(e, px, py, apx, apy)
+            op_from(idx, dt, px, py, apx, apy, qx, qy)
+            pq = mdot(idx, m, px, py, qx, qy)
+            if not pq > 0.0:
+                return False, it, res
+            alpha = rz / pq
+            axpy2(idx, alpha, px, py, wx, wy)
+            axpy2(idx, alpha, apx, apy, awx, awy)
+            axpy2(idx, -alpha, qx, qy, rx, ry)
+            res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+            if res <= self.tol:
+                return True, it, res
+            precondition(idx, dt, self.pxx, self.pxy, self.pyy, rx, ry, zx, zy)
+            rz_new = mdot(idx, m, rx, ry, zx, zy)
+            xpby2(idx, rz_new / rz, zx, zy, px, py)
+            rz = rz_new
+        return False, self.max_it, res
+
+    def _bicgstab(self, e, idx, m, dt, bx, by, bnorm):
+        """Right-preconditioned BiCGSTAB (van der Vorst 1992) for the non-symmetric eq. 5."""
+        wx, wy, rx, ry = self.wx, self.wy, self.rx, self.ry
+        px, py, zx, zy = self.px, self.py, self.zx, self.zy
+        vx, vy, sx, sy, tx, ty = self.qx, self.qy, self.sx, self.sy, self.tx, self.ty
+        r0x, r0y, apx, apy = self.r0x, self.r0y, self.apx, self.apy
+        awx, awy = self.awx, self.awy
+        residual_op(idx, dt, wx, wy, awx, awy, bx, by, rx, ry)
+        res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+        if res <= self.tol:
+            return True, 0, res
+        combine(idx, 1.0, rx, ry, 0.0, rx, ry, r0x, r0y)
+        combine(idx, 0.0, rx, ry, 0.0, rx, ry, px, py)
+        combine(idx, 0.0, rx, ry, 0.0, rx, ry, vx, vy)
+        rho_old = alpha = omega = 1.0
+        for it in range(1, self.max_it + 1):
+            rho_new = mdot(idx, m, r0x, r0y, rx, ry)
+            if rho_new == 0.0 or omega == 0.0:
+                return False, it, res
+            beta = (rho_new / rho_old) * (alpha / omega)
+            # p = r + beta (p - omega v)
+            axpy2(idx, -omega, vx, vy, px, py)
+            xpby2(idx, beta, rx, ry, px, py)
+            precondition(idx, dt, self.pxx, self.pxy, self.pyy, px, py, zx, zy)   # y = K^-1 p
+            self.apply(e, zx, zy, apx, apy)
+            op_from(idx, dt, zx, zy, apx, apy, vx, vy)                          # v = A y
+            alpha = rho_new / mdot(idx, m, r0x, r0y, vx, vy)
+            combine(idx, 1.0, rx, ry, -alpha, vx, vy, sx, sy)                   # s = r - a v
+            axpy2(idx, alpha, zx, zy, wx, wy)
+            axpy2(idx, alpha, apx, apy, awx, awy)
+            res = math.sqrt(mdot(idx, m, sx, sy, sx, sy)) / bnorm
+            if res <= self.tol:
+                return True, it, res
+            precondition(idx, dt, self.pxx, self.pxy, self.pyy, sx, sy, zx, zy)   # z = K^-1 s
+            self.apply(e, zx, zy, apx, apy)
+            op_from(idx, dt, zx, zy, apx, apy, tx, ty)                          # t = A z
+            tt = mdot(idx, m, tx, ty, tx, ty)
+            if tt == 0.0:
+                return False, it, res
+            omega = mdot(idx, m, tx, ty, sx, sy) / tt
+            axpy2(idx, omega, zx, zy, wx, wy)
+            axpy2(idx, omega, apx, apy, awx, awy)
+            combine(idx, 1.0, sx, sy, -omega, tx, ty, rx, ry)                   # r = s - w t
+            res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+            if res <= self.tol:
+                return True, it, res
+            rho_old = rho_new
+        return False, self.max_it, res

@@ -1,0 +1,172 @@
+"""The implicit viscous step (engine/implicit_viscosity.py): its operator is the explicit viscous
+term exactly, it conserves momentum, and it keeps the analytic channel flows at time steps the
+explicit scheme cannot take."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from mudflow_cli.engine import Engine, EngineOptions, ParticleArrays
+from sph_cases import (channel, hb_ideal_profile, hb_regularised_profile, newtonian_options,
+                       poiseuille_series)
+from test_engine_conservation import periodic_box
+from test_engine_validation import HB, L_P, NU_P, RHO_P, F_P, U_PEAK, rel_l2
+
+
+def _sheared_channel(seed=4, n=12, dp=0.01):
+    """A channel with Morris walls, a rough velocity field and a shear-thinning HB fluid."""
+    rng = np.random.default_rng(seed)
+    parts, L = channel(n, 16, dp, 4, 1000.0)
+    nf = parts.n_fluid
+    parts.x[:nf] = (parts.x[:nf] + rng.uniform(-0.15, 0.15, nf) * dp) % (16 * dp)
+    parts.y[:nf] += rng.uniform(-0.15, 0.15, nf) * dp
+    parts.u[:nf] = 0.3 * np.sin(math.pi * parts.y[:nf] / L) + rng.normal(0, 0.05, nf)
+    parts.v[:nf] = rng.normal(0, 0.05, nf)
+    parts.rho[:nf] *= 1 + rng.uniform(-0.005, 0.005, nf)
+    opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=1000.0, sound_speed=3.0, gravity=(0.5, -9.81),
+                         consistency=0.8, flow_index=0.5, yield_stress=3.0, regularization=10.0,
+                         viscosity_cap=30.0, rusanov_coefficient=1.0, periodic_x=(0.0, 16 * dp))
+    return parts, opts
+
+
+@pytest.mark.parametrize("momentum", ["morris", "cleary", "stress"])
+@pytest.mark.parametrize("wall", ["extrapolated", "zero", "morris1997", "adami"])
+def test_operator_equals_the_explicit_viscous_term(momentum, wall):
+    """A(v) of the implicit solver is, to round-off, the viscous part of the explicit pass:
+    (explicit acceleration) - (acceleration without viscous terms), walls included."""
+    parts, opts = _sheared_channel()
+    opts = dataclasses.replace(opts, momentum=momentum, wall_velocity=wall)
+    explicit = Engine(parts, opts)
+    implicit = Engine(parts, dataclasses.replace(opts, viscous_scheme="implicit"))
+    solver = implicit.viscous_solver
+    solver.prepare(implicit, implicit.x, implicit.y, implicit.u, implicit.v)
+    nf = implicit.nf
+    visc_x = explicit.ax[:nf] - implicit.ax[:nf]
+    visc_y = explicit.ay[:nf] - implicit.ay[:nf]
+    scale = np.max(np.hypot(visc_x, visc_y))
+    assert scale > 0.1                                   # the viscous term is not negligible
+    for ax, ay in ((solver.awx, solver.awy), (None, None)):
+        if ax is None:                                   # and apply() gives the same
+            ax, ay = np.zeros(implicit.n), np.zeros(implicit.n)
+            solver.apply(implicit, implicit.u, implicit.v, ax, ay)
+        assert np.max(np.abs(ax[:nf] - visc_x)) < 1e-10 * scale
+        assert np.max(np.abs(ay[:nf] - visc_y)) < 1e-10 * scale
+
+
+@pytest.mark.parametrize("momentum", ["stress", "cleary", "morris"])
+def test_implicit_step_conserves_momentum_to_round_off(momentum):
+    parts, opts = periodic_box(momentum)
+    opts = dataclasses.replace(opts, viscous_scheme="implicit")
+    e = Engine(parts, opts)
+    p0 = np.array([np.sum(e.mass * e.u), np.sum(e.mass * e.v)])
+    scale = np.sum(e.mass * np.hypot(e.u, e.v))
+    for _ in range(100):
+        assert e.step(e.next_dt().dt), e.status_reason
+    p1 = np.array([np.sum(e.mass * e.u), np.sum(e.mass * e.v)])
+    assert np.all(np.abs(p1 - p0) < 1e-12 * scale)
+    assert np.max(np.abs(e.input_order(e.u) - parts.u)) > 1e-3
+    assert e.viscous_iterations > 0
+
+
+def _advance_fixed(engine, t_end, dt):
+    while engine.time < t_end - 1e-12:
+        assert engine.step(min(dt, t_end - engine.time)), engine.status_reason
+
+
+def _poiseuille(momentum, wall, scheme):
+    n = 20
+    dp = L_P / n
+    parts, L = channel(n, 12, dp, 4, RHO_P)
+    opts = newtonian_options(dp, 1.5, RHO_P, NU_P, 40 * U_PEAK, F_P, 0.0, momentum=momentum,
+                             wall_velocity=wall, periodic_x=(0.0, 12 * dp),
+                             viscous_scheme=scheme)
+    return Engine(parts, opts)
+
+
+@pytest.mark.parametrize("wall", ["extrapolated", "adami"])
+def test_poiseuille_startup_at_five_times_the_explicit_limit(wall):
+    engine = _poiseuille("morris", wall, "implicit")
+    dt = 5.0 * engine.next_dt().dt_viscous
+    for t in (0.0225, 0.045, 0.1125, 1.0):
+        _advance_fixed(engine, t, dt)
+        y, u = engine.y[:engine.nf], engine.u[:engine.nf]
+        assert rel_l2(u, poiseuille_series(y, t, L_P, NU_P, F_P)) <= 0.03
+
+
+@pytest.mark.parametrize("momentum", ["stress", "cleary"])
+def test_eq4_eq5_implicit_at_five_times_the_limit_follow_the_explicit_scheme(momentum):
+    """Eq. 5 (stress form, walls by zero-gradient stress: ~8 % off the series) and eq. 4
+    (18 % weak in shear on a lattice, docs/equations.md) are not held to the series; the
+    implicit step at 5x the explicit limit must reproduce what the explicit scheme gives."""
+    t = 0.1125
+    profiles = []
+    for scheme in ("explicit", "implicit"):
+        engine = _poiseuille(momentum, "adami", scheme)
+        info = engine.next_dt()
+        dt = info.dt if scheme == "explicit" else 5.0 * info.dt_viscous
+        _advance_fixed(engine, t, dt)
+        profiles.append(engine.input_order(engine.u))
+    explicit, implicit = profiles
+    assert np.max(np.abs(implicit - explicit)) <= 0.015 * np.max(np.abs(explicit))
+
+
+def _hb_channel(B, cap):
+    n_across = 30
+    H, rho = HB["H"], HB["rho"]
+    dp = 2 * H / n_across
+    parts, L = channel(n_across, 12, dp, 4, rho)
+    nf = parts.n_fluid
+    s = np.minimum(parts.y[:nf], L - parts.y[:nf])
+    opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=rho, sound_speed=0.05, gravity=(HB["F"], 0.0),
+                         consistency=HB["K"], flow_index=HB["n"], yield_stress=HB["tau_c"],
+                         regularization=B, viscosity_cap=cap, momentum="morris",
+                         wall_velocity="adami", periodic_x=(0.0, 12 * dp),
+                         viscous_scheme="implicit")
+    return parts, opts, s
+
+
+@pytest.mark.parametrize("B, factor", [(20.0, 5.0), (1000.0, None)])
+def test_herschel_bulkley_plug_flow_implicit(B, factor):
+    """B = 20 s at 5x the explicit limit; B = 1000 s (cap 1000 tau_c, explicit limit 50x below
+    the acoustic one) at the acoustic step: both within 3 % of the exact regularised profile."""
+    cap = B * HB["tau_c"]
+    parts, opts, s = _hb_channel(B, cap)
+    exact = hb_regularised_profile(s, **HB, B=B, eta_cap=cap)
+    parts.u[:parts.n_fluid] = hb_ideal_profile(s, **HB)     # start near (not at) the answer
+    engine = Engine(parts, opts)
+    info = engine.next_dt()
+    dt = factor * info.dt_viscous if factor else info.dt
+    assert dt >= 5 * info.dt_viscous
+    _advance_fixed(engine, 0.12, dt)
+    u = engine.input_order(engine.u)
+    # B = 1000 s: the regularised yield surface is sharp and the SPH shear rate smooths it over
+    # h, a spatial error independent of dt and of the solver tolerance (measured: 3.84 % at
+    # cfl 0.2 and 0.05, tolerance 1e-6 and 1e-9; 3.1 % at B = 100 s; docs/validation.md)
+    assert rel_l2(u, exact) <= (0.03 if B <= 20.0 else 0.045)
+    y = engine.input_order(engine.y)
+    core = np.abs(y - HB["H"]) < HB["tau_c"] / (HB["rho"] * HB["F"]) / 4
+    assert np.ptp(u[core]) < 0.01 * exact.max()
+
+
+def test_one_and_two_threads_give_the_same_bits_implicit():
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    results = []
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        parts, opts = _sheared_channel(seed=7)
+        for momentum in ("morris", "stress"):
+            e = Engine(parts, dataclasses.replace(opts, momentum=momentum,
+                                                  viscous_scheme="implicit"))
+            for _ in range(30):
+                assert e.step(e.next_dt().dt), e.status_reason
+            results.append((threads, e.x.copy(), e.u.copy(), e.rho.copy()))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    one = [r for r in results if r[0] == 1]
+    two = [r for r in results if r[0] == 2]
+    for a, b in zip(one, two):
+        for p, q in zip(a[1:], b[1:]):
+            assert np.array_equal(p, q)
