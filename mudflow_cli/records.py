@@ -48,4 +48,8 @@ class RunRecord:
     dt_min: float = float("nan")             # s
     dt_max: float = float("nan")             # s
     outflow_particles: int = 0               # fluid particles removed at the open end
+    viscous_scheme: str = "explicit"         # numerics.viscous_scheme of the run
+    viscous_iterations: int = 0              # implicit: Krylov iterations, all steps
+    viscous_iterations_max: int = 0          # implicit: largest in one step
+    threading_layer: str = ""                # Numba's (mudflow_cli/threads.py)
     snapshots: list[Snapshot] = field(default_factory=list)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
+from mudflow_cli.threads import configure as threading_layer
 from mudflow_cli.engine import Engine, EngineOptions
 from mudflow_cli.gauges import GaugeRecorder, gauge_depths
 from mudflow_cli.geometry import MK_BETA, build_particles
@@ -42,7 +43,7 @@ def engine_options(case, flume) -> EngineOptions:
         cfl=num.cfl, viscous_cfl=num.viscous_cfl, force_cfl=num.force_cfl,
         outflow_x=flume.outflow_x, leak_box=flume.leak_box, density_band=num.density_band,
         viscous_scheme=num.viscous_scheme, viscous_tolerance=num.viscous_tolerance,
-        wall_impedance=num.wall_impedance)
+        wall_impedance=num.wall_impedance, density_update=num.density_update)
 
 
 def _snapshot(engine: Engine) -> Snapshot:
@@ -159,4 +160,7 @@ def _simulate(case, threads, progress, stop) -> RunRecord:
         smoothing_length=engine.o.h, sound_speed=flume.sound_speed,
         dt_min=dt_min if dt_min < math.inf else math.nan,
         dt_max=dt_max if dt_max > 0 else math.nan, outflow_particles=engine.removed,
-        snapshots=snapshots)
+        viscous_scheme=case.numerics.viscous_scheme,
+        viscous_iterations=engine.viscous_iterations,
+        viscous_iterations_max=engine.viscous_iterations_max,
+        threading_layer=threading_layer(), snapshots=snapshots)

@@ -36,7 +36,8 @@ def poiseuille_history(request):
     dp = L_P / n
     parts, L = channel(n, 12, dp, 4, RHO_P)
     opts = newtonian_options(dp, 1.5, RHO_P, NU_P, 40 * U_PEAK, F_P, 0.0, momentum="morris",
-                             wall_velocity=request.param, periodic_x=(0.0, 12 * dp))
+                             wall_velocity=request.param, periodic_x=(0.0, 12 * dp),
+                             viscous_scheme="explicit")     # implicit: test_implicit_viscosity
     engine = Engine(parts, opts)
     history = {}
     for t in (0.0225, 0.045, 0.1125, 1.0):
@@ -75,7 +76,7 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
     parts.u[:nf] = 0.1 * np.minimum(y, L - y)          # shear away from each wall
     opts = newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0, momentum="morris",
                              wall_velocity="morris1997", theta_max=1e9,
-                             periodic_x=(0.0, 12 * dp))
+                             periodic_x=(0.0, 12 * dp), viscous_scheme="explicit")
     engine = Engine(parts, opts)
     near_wall = np.minimum(y, L - y) < 3 * dp           # three layers next to each wall
     ax = engine.input_order(engine.ax)
@@ -83,7 +84,8 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
     # eq. 10 as printed (v_b = -theta v_f) brakes the first layer: not a linear continuation
     printed = Engine(parts, newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0,
                                               momentum="morris", theta_max=1e9,
-                                              periodic_x=(0.0, 12 * dp)))
+                                              periodic_x=(0.0, 12 * dp),
+                                              viscous_scheme="explicit"))
     first = np.minimum(y, L - y) < dp
     assert np.all(printed.input_order(printed.ax)[first] < F - 0.01 * nu * 0.1 / dp)
 
@@ -144,7 +146,8 @@ def test_herschel_bulkley_poiseuille_with_plug():
     opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=rho, sound_speed=0.05, gravity=(HB["F"], 0.0),
                          consistency=HB["K"], flow_index=HB["n"], yield_stress=HB["tau_c"],
                          regularization=B, viscosity_cap=cap, momentum="morris",
-                         wall_velocity="adami", periodic_x=(0.0, 12 * dp))
+                         wall_velocity="adami", periodic_x=(0.0, 12 * dp),
+                         viscous_scheme="explicit")     # implicit: test_implicit_viscosity
     engine = Engine(parts, opts)
     advance_to(engine, 0.12)                             # ~ 15 viscous relaxation times
     u = engine.input_order(engine.u)

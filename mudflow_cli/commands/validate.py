@@ -81,6 +81,11 @@ def case_summary(case: CaseConfig) -> str:
     else:
         scheme = (f"Explicit viscous step: time-step limits at rest acoustic {dt_acoustic:.2e} s, "
                   f"viscous {dt_viscous:.2e} s.")
+    if n.density_update == "predictor" and n.density_diffusion == "none":
+        scheme += (" Warning: the predictor density update amplifies undamped acoustic modes "
+                   "(eq. 3 without diffusion blew up in Table 2 Sims 0-3); "
+                   "density_update = \"staggered\" does not (docs/equations.md, eq. L1).")
+    scheme += f" Density update: {n.density_update} (eq. L1)."
     if n.boundary == "morris" and n.wall_impedance != "none":
         scheme += f" Wall impedance: {n.wall_impedance} (eq. W2)."
     density = "eq. 3"

@@ -170,6 +170,9 @@ class NumericsSection(TomlModel):
         "backward-Euler viscous step, dt set by the acoustic and force limits")
     viscous_tolerance: float = Field(
         1e-6, gt=0, lt=1, description="implicit: relative residual at which the viscous solve stops")
+    density_update: Literal["predictor", "staggered"] = Field(
+        "staggered", description="staggered: leapfrog of density and velocity (stable); predictor: "
+        "rho* from the previous step's rate (the scheme before this option; unstable without damping)")
     wall_impedance: Literal["none", "acoustic", "limited"] = Field(
         "limited", description="Morris walls add the Riemann pressure of an approaching particle: "
         "rho c |v_n| (acoustic) or rho min(3|v_n|, c) |v_n| (limited)")

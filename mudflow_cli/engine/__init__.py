@@ -4,4 +4,8 @@
 small, separately testable piece of physics named after its equation in the paper.
 """
 
-from mudflow_cli.engine.solver import Engine, EngineOptions, ParticleArrays  # noqa: F401
+from mudflow_cli import threads
+
+threads.configure()          # TBB (else OpenMP) before any parallel kernel runs: mudflow_cli/threads.py
+
+from mudflow_cli.engine.solver import Engine, EngineOptions, ParticleArrays  # noqa: E402,F401

@@ -32,10 +32,15 @@ def min_image(dx, dy, per_x, per_y, lx, ly):
 
 @njit(cache=True)
 def bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy):
-    """Counting sort of live particles into cells. Returns (cell_start[ncx*ncy+1], order)."""
+    """Counting sort of live particles into cells, fluid before walls within each cell.
+
+    Returns (cell_start[ncx*ncy+1], fluid_end[ncx*ncy], order): the particles of cell c are
+    order[cell_start[c]:cell_start[c+1]], its fluid ones order[cell_start[c]:fluid_end[c]].
+    """
     n = x.size
     ncell = ncx * ncy
     counts = np.zeros(ncell + 1, np.int64)
+    nfluid = np.zeros(ncell, np.int64)
     cell_of = np.empty(n, np.int64)
     for i in range(n):
         if kind[i] == REMOVED:
@@ -48,24 +53,37 @@ def bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy):
         c = cy * ncx + cx
         cell_of[i] = c
         counts[c + 1] += 1
+        if kind[i] == FLUID:
+            nfluid[c] += 1
     for c in range(ncell):
         counts[c + 1] += counts[c]
     order = np.empty(counts[ncell], np.int64)
-    cursor = counts[:ncell].copy()
+    fluid_end = np.empty(ncell, np.int64)
+    cursor_f = counts[:ncell].copy()
+    cursor_w = counts[:ncell].copy()
+    for c in range(ncell):
+        fluid_end[c] = counts[c] + nfluid[c]
+        cursor_w[c] = fluid_end[c]
     for i in range(n):
         c = cell_of[i]
-        if c >= 0:
-            order[cursor[c]] = i
-            cursor[c] += 1
-    return counts, order
+        if c < 0:
+            continue
+        if kind[i] == FLUID:
+            order[cursor_f[c]] = i
+            cursor_f[c] += 1
+        else:
+            order[cursor_w[c]] = i
+            cursor_w[c] += 1
+    return counts, fluid_end, order
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _scan(i, x, y, kind, cell_start, order, xmin, ymin, cellx, celly, ncx, ncy,
-          per_x, per_y, lx, ly, rc2, out, pos):
-    """Neighbours of particle i within sqrt(rc2); writes them at out[pos:] if out.size > 0.
+def _scan(i, x, y, kind, cell_start, fluid_end, order, xmin, ymin, cellx, celly, ncx, ncy,
+          per_x, per_y, lx, ly, rc2, out, pos, cap):
+    """Neighbours of particle i within sqrt(rc2), written at out[pos:pos + cap] while they fit.
 
-    Returns the count. Wall particles only collect fluid neighbours.
+    Returns the count (which may exceed cap). Wall particles only collect fluid neighbours, and
+    only scan the fluid part of each cell.
     """
     xi = x[i]
     yi = y[i]
@@ -86,38 +104,54 @@ def _scan(i, x, y, kind, cell_start, order, xmin, ymin, cellx, celly, ncx, ncy,
             elif kx < 0 or kx >= ncx:
                 continue
             c = ky * ncx + kx
-            for s in range(cell_start[c], cell_start[c + 1]):
+            end = fluid_end[c] if wall_i else cell_start[c + 1]
+            for s in range(cell_start[c], end):
                 j = order[s]
                 if j == i:
-                    continue
-                if wall_i and kind[j] != FLUID:
                     continue
                 dx = xi - x[j]
                 dy = yi - y[j]
                 dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
                 if dx * dx + dy * dy < rc2:
-                    if out.size > 0:
+                    if count < cap:
                         out[pos + count] = j
                     count += 1
     return count
 
 
+SLOTS = 96        # neighbour slots per target in the one-scan build (about 2x a full support)
+
+
 @njit(cache=True, parallel=True)
 def build_neighbour_lists(targets, x, y, kind, xmin, ymin, cellx, celly, ncx, ncy,
                           per_x, per_y, lx, ly, rc):
-    """CSR neighbour lists for `targets`: returns (start[ntargets+1], nbr)."""
-    cell_start, order = bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy)
+    """CSR neighbour lists for `targets`: returns (start[ntargets+1], nbr).
+
+    One scan into SLOTS slots per target, then compaction; a target with more neighbours
+    (a compressed or piled-up region) is scanned again into its place. The lists (and their
+    order) are those of a two-scan count-then-fill build.
+    """
+    cell_start, fluid_end, order = bin_particles(x, y, kind, xmin, ymin, cellx, celly, ncx, ncy)
     nt = targets.size
     rc2 = rc * rc
     start = np.zeros(nt + 1, np.int64)
-    empty = np.empty(0, np.int64)
+    slots = np.empty(nt * SLOTS, np.int64)
     for t in prange(nt):
-        start[t + 1] = _scan(targets[t], x, y, kind, cell_start, order, xmin, ymin, cellx, celly,
-                             ncx, ncy, per_x, per_y, lx, ly, rc2, empty, 0)
+        start[t + 1] = _scan(targets[t], x, y, kind, cell_start, fluid_end, order, xmin, ymin,
+                             cellx, celly, ncx, ncy, per_x, per_y, lx, ly, rc2, slots,
+                             t * SLOTS, SLOTS)
+    counts = start[1:].copy()
     for t in range(nt):
         start[t + 1] += start[t]
     nbr = np.empty(start[nt], np.int64)
     for t in prange(nt):
-        _scan(targets[t], x, y, kind, cell_start, order, xmin, ymin, cellx, celly,
-              ncx, ncy, per_x, per_y, lx, ly, rc2, nbr, start[t])
+        k = counts[t]
+        p = start[t]
+        if k <= SLOTS:
+            q = t * SLOTS
+            for m in range(k):
+                nbr[p + m] = slots[q + m]
+        else:
+            _scan(targets[t], x, y, kind, cell_start, fluid_end, order, xmin, ymin, cellx,
+                  celly, ncx, ncy, per_x, per_y, lx, ly, rc2, nbr, p, k)
     return start, nbr

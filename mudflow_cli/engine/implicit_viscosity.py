@@ -61,97 +61,17 @@ def wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf):
     return theta
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
-def pair_coefficients(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, irho, kind,
-                      wnx, wny, woff, eta, h, rho0, momentum, boundary, wall_mode, theta_max,
-                      per_x, per_y, lx, ly, wx, wy, u_wall, v_wall, coef, wfac, pxx, pxy, pyy,
-                      ox, oy):
-    """Frozen coefficients of A: coef[k] = s_ij of the pair (eq. 6 form for eq. 5), wfac[k] =
-    1 + theta' for a wall pair (0 for "adami", whose wall velocity is recomputed), the 2 x 2
-    diagonal block of -A per particle, (pxx, pxy, pyy) >= 0, for the preconditioner, and
-    (ox, oy) = A(w) of the starting guess w (eqs. 4, 6; the same sums as apply_pair_operator)."""
-    eps_visc = 1e-6 * h * h
-    for t in prange(n_fluid_targets):
-        i = targets[t]
-        xi = x[i]
-        yi = y[i]
-        iri = irho[i]
-        etai = eta[i]
-        wxi = wx[i]
-        wyi = wy[i]
-        dxx = 0.0
-        dxy = 0.0
-        dyy = 0.0
-        axi = 0.0
-        ayi = 0.0
-        for k in range(start[t], start[t + 1]):
-            f = fcache[k]
-            coef[k] = 0.0
-            wfac[k] = 0.0
-            if f == 0.0:
-                continue
-            j = nbr[k]
-            dx = xi - x[j]
-            dy = yi - y[j]
-            dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
-            r2 = dx * dx + dy * dy
-            wall = kind[j] == WALL
-            if wall:
-                if boundary != MORRIS_BOUNDARY:
-                    # Monaghan–Kajtar particle at rest, the fluid's viscosity, eq. 6 form
-                    s = mass[j] * 4.0 * harmonic_pair(etai, etai) * f * iri / rho0 * r2 \
-                        / (r2 + eps_visc)
-                    coef[k] = s
-                    wfac[k] = 1.0
-                    dxx -= s
-                    dyy -= s
-                    axi += s * wxi
-                    ayi += s * wyi
-                    continue
-                etaj = etai
-                if wall_mode == WALL_ADAMI:
-                    fac = 1.0                  # diagonal of (w_i - w_b), w_b recomputed
-                else:
-                    fac = 1.0 + wall_theta(wall_mode, theta_max, wnx[j], wny[j], woff[j],
-                                           x[j], y[j], xi, yi)
-            else:
-                etaj = eta[j]
-                fac = 1.0
-            if wall:
-                if wall_mode == WALL_ADAMI:
-                    wfac[k] = 0.0
-                    dwx = wxi - u_wall[j]
-                    dwy = wyi - v_wall[j]
-                else:
-                    wfac[k] = fac
-                    dwx = fac * wxi
-                    dwy = fac * wyi
-            else:
-                dwx = wxi - wx[j]
-                dwy = wyi - wy[j]
-            if momentum == CLEARY:
-                s = mass[j] * 16.0 * harmonic_pair(etai, etaj) * iri * irho[j] * f \
-                    / (r2 + eps_visc)
-                coef[k] = s
-                dxx -= fac * s * dx * dx
-                dxy -= fac * s * dx * dy
-                dyy -= fac * s * dy * dy
-                q = s * (dwx * dx + dwy * dy)
-                axi += q * dx
-                ayi += q * dy
-            else:
-                s = mass[j] * 4.0 * harmonic_pair(etai, etaj) * f * iri * irho[j] * r2 \
-                    / (r2 + eps_visc)
-                coef[k] = s
-                dxx -= fac * s
-                dyy -= fac * s
-                axi += s * dwx
-                ayi += s * dwy
-        pxx[i] = dxx
-        pxy[i] = dxy
-        pyy[i] = dyy
-        ox[i] = axi
-        oy[i] = ayi
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def implicit_pair(cleary, m_j, eta_i, eta_j, irho_i, irho_j, f, dx, dy, r2, eps, fac):
+    """(s_ij, and fac times the pair's contribution to the diagonal block of -A: xx, xy, yy).
+    fac = 1 + theta' for a wall pair (w_b = -theta' w_i), 1 otherwise. Eq. 6 form unless
+    `cleary` (eq. 4); eq. 5 uses the eq. 6 form for its preconditioner only."""
+    if cleary:
+        s = m_j * 16.0 * harmonic_pair(eta_i, eta_j) * irho_i * irho_j * f / (r2 + eps)
+        q = fac * s
+        return s, -q * dx * dx, -q * dx * dy, -q * dy * dy
+    s = m_j * 4.0 * harmonic_pair(eta_i, eta_j) * f * irho_i * irho_j * r2 / (r2 + eps)
+    return s, -fac * s, 0.0, -fac * s
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -427,37 +347,25 @@ class ViscousSolver:
         self.r0x, self.r0y = z(n), z(n)
         self.apx, self.apy = z(n), z(n)
         self.awx, self.awy = z(n), z(n)     # A(w) of the current iterate
-        self.pxx, self.pxy, self.pyy = z(n), z(n), z(n)
         self.mixx, self.mixy, self.miyy = z(n), z(n), z(n)
         self.txx, self.txy, self.tyy = z(n), z(n), z(n)
         self.uw, self.vw = z(n), z(n)
-        self.coef = z(0)
-        self.wfac = z(0)
 
     # -- the operator A ------------------------------------------------------------------------
     def prepare(self, e, x, y, wx, wy):
-        """Freeze the pair coefficients at the predictor state (x, y) of engine e, and put
-        A(w) of the starting guess w in (self.awx, self.awy)."""
-        if self.coef.size != e.nbr.size:
-            self.coef = np.zeros(e.nbr.size)
-            self.wfac = np.zeros(e.nbr.size)
+        """Freeze A at the predictor state (x, y) of engine e: its pair coefficients (e.coef,
+        e.wfac) and diagonal blocks (e.pxx, e.pxy, e.pyy) were filled by the momentum pass of
+        the step (rates.momentum_pass without viscous terms); for eq. 5 the inverse correction
+        matrices are frozen here. Puts A(w) of the starting guess w in (self.awx, self.awy)."""
         o = e.o
         self._x, self._y = x, y
         self._adami = e.boundary == MORRIS_BOUNDARY and e.wall_mode == WALL_ADAMI
-        if self._adami:
-            adami_wall_velocity(e.n_fluid_targets, e.targets, e.start, e.nbr, x, y, wx, wy,
-                                o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
-        pair_coefficients(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y, e.mass,
-                          e.irho, e.kind, e.wnx, e.wny, e.woff, e.eta, o.h, o.rho0,
-                          MORRIS if e.momentum == STRESS else e.momentum, e.boundary,
-                          e.wall_mode, o.theta_max, e.per_x, e.per_y, e.lx, e.ly, wx, wy,
-                          self.uw, self.vw, self.coef, self.wfac, self.pxx, self.pxy, self.pyy,
-                          self.awx, self.awy)
+        self.pxx, self.pxy, self.pyy = e.pxx, e.pxy, e.pyy
         if e.momentum == STRESS:
             gradient_inverse(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
                              e.vol, e.per_x, e.per_y, e.lx, e.ly, o.gradient_correction,
                              self.mixx, self.mixy, self.miyy)
-            self.apply(e, wx, wy, self.awx, self.awy)
+        self.apply(e, wx, wy, self.awx, self.awy)
 
     def apply(self, e, wx, wy, ox, oy):
         """(ox, oy) = A(w) [m/s^2]."""
@@ -466,7 +374,7 @@ class ViscousSolver:
             adami_wall_velocity(e.n_fluid_targets, e.targets, e.start, e.nbr, x, y, wx, wy,
                                 e.o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
         if e.momentum == STRESS:
-            stress_of(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, self.wfac, x, y,
+            stress_of(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, e.wfac, x, y,
                       e.vol, e.kind, wx, wy, self.uw, self.vw, self._adami, e.eta, self.mixx,
                       self.mixy, self.miyy, e.per_x, e.per_y, e.lx, e.ly,
                       self.txx, self.txy, self.tyy)
@@ -474,8 +382,8 @@ class ViscousSolver:
                               e.mass, e.irho, e.kind, self.txx, self.txy, self.tyy,
                               e.per_x, e.per_y, e.lx, e.ly, ox, oy)
         else:
-            apply_pair_operator(e.n_fluid_targets, e.targets, e.start, e.nbr, self.coef,
-                                self.wfac, x, y, e.kind, wx, wy, self.uw, self.vw, e.momentum,
+            apply_pair_operator(e.n_fluid_targets, e.targets, e.start, e.nbr, e.coef,
+                                e.wfac, x, y, e.kind, wx, wy, self.uw, self.vw, e.momentum,
                                 self._adami, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
 
     # -- the solve -----------------------------------------------------------------------------

@@ -10,6 +10,16 @@ stability limit is the usual dt <= 0.125 rho h^2 / eta; a half-kicked v* = v^n +
 would halve that limit (its amplification matrix for a = lambda v is unstable beyond
 |lambda dt| = 1), and the viscous limit is what sets the cost of every mud run.
 
+Staggered density update (`numerics.density_update = "staggered"`, eq. L1): the density lives at
+the middle of the steps and is advanced by the rate at v^n inside the force evaluation,
+    rho^(n+1/2) = rho^(n-1/2) + (dt_(n-1) + dt_n)/2 (drho/dt)(r*, v^n),  a = a(r*, rho^(n+1/2)),
+the leapfrog of the (rho, v) acoustic system: neutrally stable up to omega dt = 2. The predictor
+update above computes both rates from v^n and predicts rho* with the previous step's rate; for
+an undamped acoustic mode its amplification is the largest root of
+lambda^3 - 2 lambda^2 + (1 + 3z/2) lambda - z/2 = 0, z = (omega dt)^2, which is > 1 for every
+dt: the energy grows at about 0.25 omega dt per radian (1.0106 per step at omega dt = 0.2).
+Density diffusion (eq. 9) or viscosity damps that; eq. 3 alone is unstable (docs/equations.md).
+
 Time step: dt = min( C_ac h / (c + |v|max),  C_visc rho0 h^2 / eta_max,  C_f sqrt(h / |a|max) ),
 eta_max the current maximum viscosity over live fluid particles. The viscous limit is divided by 3
 for eq. 4, whose operator (eta/rho)(lap v + 2 grad div v) has eigenvalues up to 3x the Laplacian's
@@ -46,17 +56,27 @@ def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, x, y):
-    """Full kick of velocity and density, second half drift of positions (in place)."""
+def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, update_density, x, y):
+    """Full kick of velocity and (predictor update) density, second half drift of positions."""
     half = 0.5 * dt
     for i in prange(nf):
         if kind[i] != FLUID:
             continue
         u[i] += dt * ax[i]
         v[i] += dt * ay[i]
-        rho[i] += dt * drho[i]
+        if update_density:
+            rho[i] += dt * drho[i]
         x[i] = xs[i] + half * u[i]
         y[i] = ys[i] + half * v[i]
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def advance_density(nf, kind, rho, drho, dt):
+    """Staggered update: rho^(n+1/2) = rho^(n-1/2) + dt drho(v^n), in place (eq. L1)."""
+    for i in prange(nf):
+        if kind[i] != FLUID:
+            continue
+        rho[i] += dt * drho[i]
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)

@@ -17,6 +17,7 @@ from mudflow_cli.engine.flags import FASTMATH
 from mudflow_cli.engine.boundary import WALL_ADAMI, monaghan_kajtar_pair, wall_velocity
 from mudflow_cli.engine.cells import WALL, min_image
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
+from mudflow_cli.engine.implicit_viscosity import implicit_pair, wall_theta
 from mudflow_cli.engine.kernel import kernel_f
 from mudflow_cli.engine.momentum import (CLEARY, MORRIS, STRESS, artificial_viscosity_pair,
                                          cleary_pair, morris_pair, pressure_pair, stress_pair)
@@ -149,10 +150,12 @@ def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, ir
 def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
                   support, kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
                   gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
-                  per_x, per_y, lx, ly, viscous, impedance, ax, ay):
+                  per_x, per_y, lx, ly, viscous, impedance, coef, wfac, pxx, pxy, pyy, ax, ay):
     """Pass 2 over fluid targets: total acceleration of each fluid particle; without `viscous`
     the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar friction) are left out, for the
-    implicit viscous step (implicit_viscosity.py). With `impedance` a Morris wall particle adds
+    implicit viscous step (implicit_viscosity.py), whose frozen pair coefficients s_ij (coef),
+    wall factors 1 + theta' (wfac) and diagonal blocks (pxx, pxy, pyy) are written instead, from
+    the same pair quantities. With `impedance` a Morris wall particle adds
     the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a fluid particle approaching the
     wall to its pressure (boundary.py, eq. W2)."""
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
@@ -171,10 +174,16 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
         zi = c / iri                    # acoustic impedance rho_i c of the fluid particle
         axi = gx
         ayi = gy
+        dxx = 0.0                       # implicit: diagonal block of -A
+        dxy = 0.0
+        dyy = 0.0
         for k in range(start[t], start[t + 1]):
             f = fcache[k]
             j = nbr[k]
             wall = kind[j] == WALL
+            if not viscous:
+                coef[k] = 0.0
+                wfac[k] = 0.0
             if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
                 continue
             dx = xi - x[j]
@@ -194,6 +203,13 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                                              eps_visc, f)
                         axi += fx
                         ayi += fy
+                    elif f != 0.0:
+                        s, qxx, qxy, qyy = implicit_pair(False, mj, etai, etai, iri, 1.0 / rho0,
+                                                         f, dx, dy, r2, eps_visc, 1.0)
+                        coef[k] = s
+                        wfac[k] = 1.0
+                        dxx += qxx
+                        dyy += qyy
                     continue
                 etaj = etai
                 if wall_mode == WALL_ADAMI:
@@ -232,7 +248,18 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
             vxij = ui - uj
             vyij = vi - vj
             if not viscous:
-                pass
+                fac = 1.0
+                if wall and wall_mode != WALL_ADAMI:
+                    fac += wall_theta(wall_mode, theta_max, wnx[j], wny[j], woff[j], x[j], y[j],
+                                      xi, yi)
+                s, qxx, qxy, qyy = implicit_pair(momentum == CLEARY, mj, etai, etaj, iri, irj,
+                                                 f, dx, dy, r2, eps_visc, fac)
+                coef[k] = s
+                if wall and wall_mode != WALL_ADAMI:
+                    wfac[k] = fac
+                dxx += qxx
+                dxy += qxy
+                dyy += qyy
             elif momentum == MORRIS:
                 fx, fy = morris_pair(mj, etai, iri, etaj, irj, vxij, vyij, r2, eps_visc, f)
             elif momentum == CLEARY:
@@ -251,3 +278,7 @@ def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass
                 ayi += fy
         ax[i] = axi
         ay[i] = ayi
+        if not viscous:
+            pxx[i] = dxx
+            pxy[i] = dxy
+            pyy[i] = dyy

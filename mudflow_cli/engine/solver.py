@@ -77,10 +77,11 @@ class EngineOptions:
     outflow_x: float = math.inf             # fluid beyond this is removed
     leak_box: tuple[float, float, float] = (-math.inf, math.inf, -math.inf)  # xmin, xmax, ymin
     density_band: float = 0.25
-    viscous_scheme: str = "explicit"        # "explicit" | "implicit" (implicit_viscosity.py)
+    viscous_scheme: str = "implicit"        # "explicit" | "implicit" (implicit_viscosity.py)
     viscous_tolerance: float = 1e-6         # relative residual of the implicit solve
     viscous_max_iterations: int = 200
-    wall_impedance: str = "none"            # "none" | "acoustic" | "limited" (boundary.py)
+    wall_impedance: str = "limited"         # "none" | "acoustic" | "limited" (boundary.py)
+    density_update: str = "staggered"       # "staggered" | "predictor" (integrate.py)
 
 
 @dataclass
@@ -143,9 +144,16 @@ class Engine:
         self.support = np.ones(n)
         self.avx = np.zeros(n)                       # viscous acceleration A(w) (implicit)
         self.avy = np.zeros(n)
+        self.pxx = np.zeros(n)                       # implicit: diagonal blocks of -A
+        self.pxy = np.zeros(n)
+        self.pyy = np.zeros(n)
         if o.viscous_scheme not in VISCOUS_SCHEMES:
             raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}")
         self.implicit = o.viscous_scheme == "implicit"
+        if o.density_update not in ("predictor", "staggered"):
+            raise ValueError("density_update must be 'predictor' or 'staggered'")
+        self.staggered = o.density_update == "staggered"
+        self.dt_prev = 0.0                           # staggered: the previous step [s]
         self.viscous_solver = (ViscousSolver(n, o.viscous_tolerance, o.viscous_max_iterations)
                                if self.implicit else None)
         self.viscous_iterations = 0                  # implicit: total and largest per step
@@ -230,6 +238,9 @@ class Engine:
             self.targets, x, y, self.kind, xmin, ymin, cellx, celly, ncx, ncy,
             self.per_x, self.per_y, self.lx, self.ly, self.rc)
         self.fcache = np.zeros(self.nbr.size)
+        npair = self.nbr.size if self.implicit else 0
+        self.coef = np.zeros(npair)                  # implicit: s_ij and wall factors per pair
+        self.wfac = np.zeros(npair)
         self.xb[:] = x
         self.yb[:] = y
         self.rebuilds += 1
@@ -237,10 +248,9 @@ class Engine:
         self.timings["neighbours"] += time.perf_counter() - t0
 
     # -- one force evaluation ---------------------------------------------------------------
-    def _forces(self, x, y, u, v, rho):
+    def _wall_and_particle_terms(self, x, y, u, v, rho):
         o = self.o
         c2 = self.c * self.c
-        t0 = time.perf_counter()
         if self.boundary == rates.BOUNDARY_MORRIS:
             boundary.wall_pressure_pass(self.n_fluid_targets, self.targets, self.start, self.nbr,
                                         x, y, u, v, rho, self.kind, o.rho0, c2, self.gx,
@@ -248,6 +258,14 @@ class Engine:
                                         self.p_wall, self.rho_wall, self.u_wall, self.v_wall)
         rates.particle_terms(self.nf, self.kind, rho, self.mass, o.rho0, c2, self.rho_wall,
                              self.p_wall, self.vol, self.irho, self.prho2)
+
+    def _forces(self, x, y, u, v, rho, dt_density=0.0):
+        """One force evaluation at (x, y, u, v, rho). Staggered density update: after pass 1,
+        rho <- rho + dt_density drho (the fluid density advanced to the middle of the step,
+        integrate.py) and the pressure terms are recomputed from it before pass 2."""
+        o = self.o
+        t0 = time.perf_counter()
+        self._wall_and_particle_terms(x, y, u, v, rho)
         t1 = time.perf_counter()
         rates.density_strain_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, x, y, u, v, rho, self.mass,
@@ -258,6 +276,9 @@ class Engine:
             o.flow_index, o.yield_stress, o.regularization, o.viscosity_cap, self.momentum,
             o.gradient_correction, self.per_x, self.per_y, self.lx, self.ly, self.fcache, self.drho, self.eta,
             self.txx, self.txy, self.tyy, self.support)
+        if self.staggered and dt_density > 0.0:
+            integrate.advance_density(self.nf, self.kind, rho, self.drho, dt_density)
+            self._wall_and_particle_terms(x, y, u, v, rho)
         t2 = time.perf_counter()
         rates.momentum_pass(
             self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
@@ -266,7 +287,7 @@ class Engine:
             o.rho0, self.gx, self.gy, o.alpha, o.beta, self.momentum, self.boundary,
             self.wall_mode, o.theta_max, o.mk_strength / o.mk_beta, self.per_x, self.per_y,
             self.lx, self.ly, not self.implicit, WALL_IMPEDANCE[o.wall_impedance],
-            self.ax, self.ay)
+            self.coef, self.wfac, self.pxx, self.pxy, self.pyy, self.ax, self.ay)
         t3 = time.perf_counter()
         tm = self.timings
         tm["walls"] += t1 - t0
@@ -298,11 +319,20 @@ class Engine:
                 nf, self.kind, self.xs, self.ys, self.xb, self.yb, self.per_x, self.per_y,
                 self.lx, self.ly) > half_skin * half_skin:
             self._build_lists(self.xs, self.ys)
-        self._forces(self.xs, self.ys, self.us, self.vs, self.rhos)
+        if self.staggered:
+            # rho holds the density of the middle of the previous step: advance it across
+            # (dt_prev + dt) / 2 with the rate at v^n (integrate.py, staggered update)
+            rho_now = self.rho
+            dt_density = 0.5 * (self.dt_prev + dt)
+        else:
+            rho_now = self.rhos
+            dt_density = 0.0
+        self._forces(self.xs, self.ys, self.us, self.vs, rho_now, dt_density)
         if self.implicit and not self._implicit_kick(dt):
             return False
         integrate.corrector(nf, self.kind, self.xs, self.ys, self.u, self.v, self.rho, self.ax,
-                            self.ay, self.drho, dt, self.x, self.y)
+                            self.ay, self.drho, dt, not self.staggered, self.x, self.y)
+        self.dt_prev = dt
         self._wrap(self.x, self.y)
         self.time += dt
         self.steps += 1
