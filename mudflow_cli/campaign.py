@@ -2,9 +2,12 @@
 
 Each run lives in ``<runs dir>/<run_id>/`` (run_id = first 16 hex of the case hash) with
 ``case.toml`` and, once finished, ``result.nc`` (written atomically by the runner) or, if
-the runner raised, ``failed.json``. A result whose ``case_sha256`` attribute matches is
-never recomputed; a ``failed.json`` run is retried. Runs are independent, so a killed sweep
-loses at most the runs in flight. Backends: joblib loky (default, ``workers`` processes)
+the runner raised, ``failed.json``. While it runs, the directory also holds ``progress.json``
+(progress.ProgressFile, read by the sweep's display) and ``result.nc.checkpoint`` (every
+``run.checkpoint_interval`` s of wall time, io/checkpoint.py). A result whose ``case_sha256``
+attribute matches is never recomputed; a ``failed.json`` or interrupted run is retried, from
+its checkpoint when it has one. Runs are independent, so a killed sweep loses at most the
+last ``run.checkpoint_interval`` of the runs in flight. Backends: joblib loky (default, ``workers`` processes)
 or joblib's dask backend on a ``distributed.Client``; every run is single-threaded
 (threads = 1, NUMBA_NUM_THREADS = 1) so workers do not compete for cores.
 """
@@ -30,10 +33,12 @@ from mudflow_cli.config.campaign import CampaignConfig, RunSpec
 from mudflow_cli.config.case import case_to_toml
 from mudflow_cli.errors import UserError
 from mudflow_cli.io.atomic import write_text_atomic
+from mudflow_cli.io.checkpoint import checkpoint_path
 
 RESULT_NAME = "result.nc"
 FAILED_NAME = "failed.json"
 CASE_NAME = "case.toml"
+PROGRESS_NAME = "progress.json"
 
 # units of keys commonly swept (CASE-FORMAT.md); other grid coordinates get units "1"/none
 KEY_UNITS = {
@@ -63,12 +68,15 @@ def run_dir(runs_dir: Path, run: RunSpec) -> Path:
 
 
 def run_state(runs_dir: Path, run: RunSpec) -> str:
-    """``"done"`` (result.nc with this case's hash, status ok or unstable: final), ``"failed"``
+    """``"done"`` (result.nc with this case's hash, status ok or unstable: final), ``"resume"``
+    (not done, and a checkpoint to continue from: an interrupted or killed run), ``"failed"``
     (a failed result.nc — crashed or interrupted — or failed.json: retried) or ``"todo"``."""
     d = run_dir(runs_dir, run)
     status = _result_status(d / RESULT_NAME, run.sha256)
     if status in ("ok", "unstable"):
         return "done"
+    if checkpoint_path(d / RESULT_NAME).is_file():
+        return "resume"
     if status == "failed" or (d / FAILED_NAME).is_file():
         return "failed"
     return "todo"
@@ -89,10 +97,12 @@ def _result_status(path: Path, sha256: str) -> str | None:
 
 
 def prepare_run_dir(runs_dir: Path, run: RunSpec) -> Path:
-    """Create the run directory and write its ``case.toml`` (the resolved case, verbatim)."""
+    """Create the run directory and write its ``case.toml`` (the resolved case, verbatim); a
+    ``progress.json`` left by an earlier, killed sweep is removed (it would show as running)."""
     d = run_dir(runs_dir, run)
     d.mkdir(parents=True, exist_ok=True)
     write_text_atomic(d / CASE_NAME, case_to_toml(run.case))
+    (d / PROGRESS_NAME).unlink(missing_ok=True)
     return d
 
 
@@ -117,17 +127,22 @@ def execute_run(run: RunSpec, directory: str) -> RunOutcome:
     """Run one case single-threaded (in a worker process) and record its outcome on disk.
 
     The runner writes ``result.nc`` atomically; if it raises, the run is recorded as
-    ``failed.json`` with the exception as reason, and nothing is written as result.nc.
+    ``failed.json`` with the exception as reason, and nothing is written as result.nc. A run
+    directory holding a checkpoint (``result.nc.checkpoint``: the run was interrupted or killed)
+    is resumed from it. Progress goes to ``progress.json`` (removed at the end).
     """
     if "numba" not in sys.modules:            # a fresh worker: size Numba's pool before import
         os.environ["NUMBA_NUM_THREADS"] = "1"
     from mudflow_cli import runner
+    from mudflow_cli.progress import ProgressFile
 
     d = Path(directory)
     failed = d / FAILED_NAME
     t0 = time.perf_counter()
+    resume = checkpoint_path(d / RESULT_NAME).is_file()
     try:
-        ds = runner.run_case(run.case, d / RESULT_NAME, threads=1)
+        ds = runner.run_case(run.case, d / RESULT_NAME, threads=1,
+                             progress=ProgressFile(d / PROGRESS_NAME), resume=resume)
         status = str(ds.attrs.get("status", "ok"))
         reason = str(ds.attrs.get("status_reason", ""))
         ds.close()
@@ -139,6 +154,8 @@ def execute_run(run: RunSpec, directory: str) -> RunOutcome:
                   "time": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "traceback": traceback.format_exc()}
         write_text_atomic(failed, json.dumps(record, indent=2))
+    finally:
+        (d / PROGRESS_NAME).unlink(missing_ok=True)
     return RunOutcome(run.run_id, status, reason, time.perf_counter() - t0)
 
 
@@ -206,6 +223,8 @@ class _Row:
     times: np.ndarray
     depth: np.ndarray          # (time, gauge)
     arrival: np.ndarray        # (gauge,)
+    front: np.ndarray          # (time,) m, NaN if the file has none (written before fronts)
+    front_velocity: np.ndarray  # (time,) m/s
     status: str
     reason: str
     steps: int
@@ -221,16 +240,22 @@ def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
     names = [g.name for g in run.case.gauges]
     xs = np.array([g.x for g in run.case.gauges], dtype=float)
     empty = dict(gauges=names, gauge_x=xs, times=np.zeros(0), depth=np.zeros((0, len(names))),
-                 arrival=np.full(len(names), np.nan), steps=0, simulated_time=np.nan,
+                 arrival=np.full(len(names), np.nan), front=np.zeros(0),
+                 front_velocity=np.zeros(0), steps=0, simulated_time=np.nan,
                  case_toml=case_to_toml(run.case))
     if _result_status(d / RESULT_NAME, run.sha256) is not None:
         ds = open_mudsph_dataset(d / RESULT_NAME)     # loaded, file closed
         a = ds.attrs
+        nt = ds.sizes["elapsed_time"]
+
+        def series(name):
+            return (np.asarray(ds[name].values, float) if name in ds else np.full(nt, np.nan))
         return _Row(gauges=[str(g) for g in ds["gauge"].values],
                     gauge_x=np.asarray(ds["gauge_x"].values, float),
                     times=np.asarray(ds["elapsed_time"].values, float),
                     depth=np.asarray(ds["depth"].transpose("elapsed_time", "gauge").values, float),
                     arrival=np.asarray(ds["arrival_time"].values, float),
+                    front=series("front_position"), front_velocity=series("front_velocity"),
                     status=str(a.get("status", "ok")), reason=str(a.get("status_reason", "")),
                     steps=int(a.get("steps", 0)), wall_time=float(a.get("wall_time_s", np.nan)),
                     simulated_time=float(a.get("simulated_time_s", np.nan)),
@@ -254,7 +279,8 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
     Dimension ``run`` in campaign order, ``gauge`` (first-seen order), ``elapsed_time`` (union of
     all runs' sampling instants, s, NaN-padded).
     """
-    from mudflow_cli.io.netcdf import CONVENTIONS, ELAPSED_TIME_ATTRS, history_line
+    from mudflow_cli.front import FRONT_SPACING
+    from mudflow_cli.io.netcdf import CONVENTIONS, ELAPSED_TIME_ATTRS, front_variables, history_line
 
     runs = campaign.runs
     rows = [_load_row(runs_dir, r) for r in runs]
@@ -263,6 +289,8 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
     nr, nt, ng = len(rows), len(times), len(gauges)
     arrival = np.full((nr, ng), np.nan)
     depth = np.full((nr, nt, ng), np.nan)
+    front = np.full((nr, nt), np.nan)
+    front_v = np.full((nr, nt), np.nan)
     gx = np.full((nr, ng), np.nan)
     for i, row in enumerate(rows):
         gi = np.array([gauges.index(g) for g in row.gauges], dtype=int)
@@ -271,6 +299,8 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
         if row.times.size:
             ti = np.searchsorted(times, row.times)
             depth[i, ti[:, None], gi[None, :]] = row.depth
+            front[i, ti] = row.front
+            front_v[i, ti] = row.front_velocity
 
     def var(dims, data, units, long_name, **extra):
         return xr.Variable(dims, data, {"units": units, "long_name": long_name, **extra})
@@ -282,6 +312,7 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
         "gauge_x": gauge_x,
         "arrival_time": var(("run", "gauge"), arrival, "s", "front arrival time at gauge"),
         "depth": var(("run", "elapsed_time", "gauge"), depth, "m", "free-surface depth at gauge"),
+        **front_variables(front, front_v, FRONT_SPACING, np.nan, dims=("run", "elapsed_time")),
         "status": var(("run",), _str_array(r.status for r in rows), "1",
                       "run status: ok, unstable or failed"),
         "status_reason": var(("run",), _str_array(r.reason for r in rows), "1",

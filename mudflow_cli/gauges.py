@@ -14,8 +14,9 @@ layer's own surface. The depth is the highest y where phi >= 0.5, found by scann
 steps of dp/4 and interpolating the 0.5 crossing linearly. Wall particles are not used.
 
 ``gauge_depths_kernel`` is the Numba core (usable from other ``@njit`` code);
-``gauge_depths`` is the checked Python entry point. ``GaugeRecorder`` keeps the sampled history
-and the arrival times; it is plain Python/NumPy and does no I/O.
+``gauge_depths`` is the checked Python entry point. ``GaugeRecorder`` keeps the sampled history,
+the arrival times and the front position (front.py) sampled with them; it is plain Python/NumPy
+and does no I/O.
 """
 
 from __future__ import annotations
@@ -140,6 +141,7 @@ class GaugeRecorder:
         self.interval = float(interval)
         self._times: list[float] = []
         self._depths: list[np.ndarray] = []
+        self._fronts: list[float] = []
         self._arrival = np.full(len(self.names), np.nan)
         self._next = 0.0
         self._tol = 1e-6 * self.interval  # s, round-off allowance on the sampling grid
@@ -157,8 +159,9 @@ class GaugeRecorder:
         """True when simulated time t (s) has reached the next sampling instant."""
         return t >= self._next - self._tol
 
-    def record(self, t: float, depths) -> None:
-        """Store the depths (m, (ngauge,)) sampled at time t (s) and update the arrivals."""
+    def record(self, t: float, depths, front: float = math.nan) -> None:
+        """Store the depths (m, (ngauge,)) and the front position (m, front.py; NaN if not
+        tracked) sampled at time t (s), and update the arrivals."""
         d = np.array(depths, dtype=np.float64).reshape(-1)
         if d.shape[0] != self.ngauge:
             raise ValueError(f"GaugeRecorder.record: expected {self.ngauge} depths, got {d.shape[0]}")
@@ -167,6 +170,7 @@ class GaugeRecorder:
             raise ValueError(f"GaugeRecorder.record: time {t} s is not after {self._times[-1]} s")
         self._times.append(t)
         self._depths.append(d)
+        self._fronts.append(float(front))
         new = np.isnan(self._arrival) & (d >= self.threshold)
         self._arrival[new] = t
         # next grid instant after t (a sample up to _tol early stands for its grid instant)
@@ -184,6 +188,28 @@ class GaugeRecorder:
         if not self._depths:
             return np.zeros((0, self.ngauge))
         return np.vstack(self._depths)
+
+    @property
+    def front_position(self) -> np.ndarray:
+        """Front position (m along the bed from the gate) at each sampling instant, (ntime,)."""
+        return np.array(self._fronts, dtype=np.float64)
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The sampled history as arrays (a checkpoint; restore() puts it back)."""
+        return {"times": self.times, "depths": self.depths, "fronts": self.front_position,
+                "arrival": self._arrival.copy(), "next": np.asarray(self._next)}
+
+    def restore(self, state) -> None:
+        """Put back a state() of a recorder with the same gauges, threshold and interval."""
+        depths = np.asarray(state["depths"], dtype=np.float64)
+        if depths.ndim != 2 or depths.shape[1] != self.ngauge:
+            raise ValueError(f"GaugeRecorder.restore: depths of shape {depths.shape}, "
+                             f"expected (ntime, {self.ngauge})")
+        self._times = [float(t) for t in np.asarray(state["times"], dtype=np.float64)]
+        self._depths = [row.copy() for row in depths]
+        self._fronts = [float(f) for f in np.asarray(state["fronts"], dtype=np.float64)]
+        self._arrival = np.asarray(state["arrival"], dtype=np.float64).copy()
+        self._next = float(np.asarray(state["next"]))
 
     @property
     def arrival_time(self) -> np.ndarray:

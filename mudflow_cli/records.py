@@ -53,3 +53,7 @@ class RunRecord:
     viscous_iterations_max: int = 0          # implicit: largest in one step
     threading_layer: str = ""                # Numba's (mudflow_cli/threads.py)
     snapshots: list[Snapshot] = field(default_factory=list)
+    front_position: np.ndarray | None = None  # (ntime,) m along the bed, NaN: no front (front.py)
+    front_velocity: np.ndarray | None = None  # (ntime,) m/s, centred difference of front_position
+    front_spacing: float = float("nan")      # m, grid along the bed the front was found on
+    interrupted: bool = False                # Ctrl-C: the run can be resumed from its checkpoint

@@ -39,6 +39,9 @@ DIMENSIONLESS = {"material.flow_index", "geometry.slope", "geometry.gravity",  #
                  "numerics.cfl", "numerics.viscous_cfl", "numerics.force_cfl",
                  "numerics.density_band",
                  "numerics.viscous_tolerance"}                  # a relative residual
+# how a run is executed, not what it computes: kept as is (run.checkpoint_interval is wall-clock
+# time, not simulated time)
+EXECUTION = {"run.checkpoint_interval"}
 
 
 def froude_scale(case: CaseConfig, length_ratio: float, density_ratio: float = 1.0,
@@ -76,7 +79,7 @@ def _scale(key: str, value: Any, factors: dict[str, float]) -> Any:
         return value
     if key in factors:
         return value * factors[key]
-    if key in DIMENSIONLESS:
+    if key in DIMENSIONLESS or key in EXECUTION:
         return value
     raise ValueError(f"froude_scale: no known dimension for case key {key}; add it to "
                      "mudflow_cli/similarity.py")

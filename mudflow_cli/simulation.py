@@ -1,8 +1,11 @@
-"""The time loop: engine + gauges + snapshots + stop rules -> RunRecord.
+"""The time loop: engine + gauges + front + snapshots + stop rules (+ checkpoints) -> RunRecord.
 
 Stops at `run.end_time`, or `run.stop_after_last_arrival` after the last gauge saw the front,
 or when the engine reports an unstable state (the record then says what and when, and keeps every
-sample taken so far). No files, no printing: progress goes to an optional callback.
+sample taken so far). Every `run.checkpoint_interval` seconds of wall time the whole state of
+the loop (engine, gauge and front history, snapshots, counters) goes to a checkpoint file
+(io/checkpoint.py); `simulate(..., resume=True)` continues from it, bit for bit as if never
+stopped. No other files, no printing: progress goes to an optional callback.
 """
 
 from __future__ import annotations
@@ -12,17 +15,23 @@ import signal
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numba
 import numpy as np
 
 from mudflow_cli.threads import configure as threading_layer
 from mudflow_cli.engine import Engine, EngineOptions
+from mudflow_cli.eta import expected_end_time, recent_front_speed
+from mudflow_cli.front import FRONT_SPACING, front_position, front_velocity
 from mudflow_cli.gauges import GaugeRecorder, gauge_depths
 from mudflow_cli.geometry import MK_BETA, build_particles
+from mudflow_cli.io import checkpoint as ckpt
 from mudflow_cli.records import RunRecord, Snapshot
 
-Progress = Callable[[float, float, int, float], None]   # (t, dt, steps, wall seconds)
+# progress(t, dt, steps, wall, expected): simulated time (s), time step (s), steps so far, wall
+# seconds so far (earlier sessions of a resumed run included), expected end time (s, eta.py)
+Progress = Callable[[float, float, int, float, float], None]
 DT_FLOOR = 1e-12                                         # s: below this the step has collapsed
 
 
@@ -65,6 +74,12 @@ def _depths(engine: Engine, gauge_x: np.ndarray) -> np.ndarray:
                         engine.live, gauge_x, engine.o.h, engine.o.dp)
 
 
+def _front(engine: Engine, threshold: float, x_end: float) -> float:
+    nf = engine.nf
+    return front_position(engine.x[:nf], engine.y[:nf], engine.mass[:nf] / engine.rho[:nf],
+                          engine.live, engine.o.h, engine.o.dp, threshold, x_end, FRONT_SPACING)
+
+
 class _StopRequest:
     """Turns Ctrl-C (SIGINT) into a flag the loop checks between steps, so an interrupt never
     lands inside compiled code; the run then ends as "failed: interrupted" with what it has."""
@@ -87,13 +102,82 @@ class _StopRequest:
         return False
 
 
-def simulate(case, threads: int = 0, progress: Progress | None = None) -> RunRecord:
-    """Run one case to its stop rule and return everything it recorded."""
+def simulate(case, threads: int = 0, progress: Progress | None = None,
+             checkpoint: Path | None = None, resume: bool = False) -> RunRecord:
+    """Run one case to its stop rule and return everything it recorded.
+
+    checkpoint: file to write the loop's state to every ``case.run.checkpoint_interval`` s of
+    wall time (None or an interval of 0: never); resume: continue from that file if it exists
+    (io/checkpoint.py refuses one of another case, UserError). Ctrl-C writes a last checkpoint
+    and returns the record so far with ``interrupted = True``.
+    """
     with _StopRequest() as stop:
-        return _simulate(case, threads, progress, stop)
+        return _simulate(case, threads, progress, stop, checkpoint, resume)
 
 
-def _simulate(case, threads, progress, stop) -> RunRecord:
+class _Loop:
+    """The time loop's own state besides the engine and the recorder (all of it checkpointed)."""
+
+    SNAPSHOT_FIELDS = ("x", "y", "u", "v", "pressure", "density", "viscosity")
+
+    def __init__(self):
+        self.snapshots: list[Snapshot] = []
+        self.next_snap = 0.0          # s: simulated time of the next snapshot
+        self.dt_min = math.inf        # s
+        self.dt_max = 0.0             # s
+        self.wall_before = 0.0        # s: wall time of the earlier sessions of a resumed run
+
+    def state(self) -> dict[str, np.ndarray]:
+        out = {"loop.next_snap": np.asarray(self.next_snap), "loop.dt_min": np.asarray(self.dt_min),
+               "loop.dt_max": np.asarray(self.dt_max)}
+        out["snapshots.time"] = np.array([s.time for s in self.snapshots], dtype=np.float64)
+        for name in self.SNAPSHOT_FIELDS:
+            out[f"snapshots.{name}"] = np.array([getattr(s, name) for s in self.snapshots],
+                                                dtype=np.float64)
+        return out
+
+    def restore(self, arrays) -> None:
+        self.next_snap = float(arrays["loop.next_snap"])
+        self.dt_min = float(arrays["loop.dt_min"])
+        self.dt_max = float(arrays["loop.dt_max"])
+        self.wall_before = float(arrays["loop.wall_time"])
+        times = arrays["snapshots.time"]
+        self.snapshots = [Snapshot(time=float(t), **{name: arrays[f"snapshots.{name}"][k].copy()
+                                                     for name in self.SNAPSHOT_FIELDS})
+                          for k, t in enumerate(times)]
+
+
+def _write_checkpoint(path, case, engine, recorder, loop, wall) -> None:
+    from mudflow_cli.config.case import case_sha256
+
+    arrays = {f"engine.{k}": v for k, v in engine.state().items()}
+    arrays.update({f"recorder.{k}": v for k, v in recorder.state().items()})
+    arrays.update(loop.state())
+    arrays["loop.wall_time"] = np.asarray(wall)
+    ckpt.write_checkpoint(path, {
+        "case_sha256": case_sha256(case), "case_name": case.case.name,
+        "simulated_time_s": engine.time, "steps": engine.steps, "wall_time_s": wall,
+        "fluid_particles": engine.nf}, arrays)
+
+
+def _restore_checkpoint(path, case, engine, recorder, loop) -> None:
+    from mudflow_cli.config.case import case_sha256
+
+    _, arrays = ckpt.read_checkpoint(path, case_sha256(case))
+
+    def part(prefix):
+        return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+    try:
+        engine.restore(part("engine."))
+        recorder.restore(part("recorder."))
+        loop.restore(arrays)
+    except (KeyError, ValueError) as exc:
+        from mudflow_cli.errors import UserError
+
+        raise UserError(f"{path}: not a checkpoint of this run ({exc})") from None
+
+
+def _simulate(case, threads, progress, stop, checkpoint, resume) -> RunRecord:
     wall0 = time.perf_counter()
     threads = threads or case.run.threads or numba.config.NUMBA_DEFAULT_NUM_THREADS
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
@@ -101,23 +185,40 @@ def _simulate(case, threads, progress, stop) -> RunRecord:
     engine = Engine(particles, engine_options(case, flume))
     names = [gauge.name for gauge in case.gauges]
     gauge_x = np.array([gauge.x for gauge in case.gauges], dtype=np.float64)
-    recorder = GaugeRecorder(names, gauge_x, case.gauge_settings.threshold,
-                             case.gauge_settings.interval)
-    snapshots: list[Snapshot] = []
+    threshold = case.gauge_settings.threshold
+    recorder = GaugeRecorder(names, gauge_x, threshold, case.gauge_settings.interval)
+    loop = _Loop()
+    if resume and checkpoint is not None and Path(checkpoint).is_file():
+        _restore_checkpoint(checkpoint, case, engine, recorder, loop)
+    x_end = case.geometry.flume_length
+    last_gauge_x = float(gauge_x.max())
     snap_dt = case.output.snapshot_interval
-    next_snap = 0.0
     end_time = case.run.end_time
-    dt_min, dt_max = math.inf, 0.0
-    status, reason = "ok", ""
-    last_report = time.perf_counter()
+    every = case.run.checkpoint_interval if checkpoint is not None else 0.0
+    status, reason, interrupted = "ok", "", False
+
+    def wall() -> float:
+        return loop.wall_before + time.perf_counter() - wall0
+
+    def expected() -> float:
+        fronts = recorder.front_position
+        return expected_end_time(
+            engine.time, end_time, case.run.stop_after_last_arrival, last_gauge_x,
+            recorder.last_arrival, fronts[-1] if fronts.size else math.nan,
+            recent_front_speed(recorder.times, fronts))
+
+    last_report = last_checkpoint = time.perf_counter()
     try:
         while True:
+            if every > 0.0 and time.perf_counter() - last_checkpoint >= every:
+                _write_checkpoint(checkpoint, case, engine, recorder, loop, wall())
+                last_checkpoint = time.perf_counter()
             t = engine.time
             if recorder.due(t):
-                recorder.record(t, _depths(engine, gauge_x))
-            if snap_dt > 0.0 and t >= next_snap - 1e-12:
-                snapshots.append(_snapshot(engine))
-                next_snap += snap_dt
+                recorder.record(t, _depths(engine, gauge_x), _front(engine, threshold, x_end))
+            if snap_dt > 0.0 and t >= loop.next_snap - 1e-12:
+                loop.snapshots.append(_snapshot(engine))
+                loop.next_snap += snap_dt
             if t >= end_time - 1e-12:
                 break
             if recorder.all_arrived and t >= recorder.last_arrival + case.run.stop_after_last_arrival:
@@ -126,6 +227,9 @@ def _simulate(case, threads, progress, stop) -> RunRecord:
                 break
             if stop.requested:
                 status, reason = "failed", f"interrupted at t = {engine.time:.6g} s"
+                interrupted = True
+                if every > 0.0:       # between steps: this state resumes exactly
+                    _write_checkpoint(checkpoint, case, engine, recorder, loop, wall())
                 break
             info = engine.next_dt()
             dt = min(info.dt, end_time - t)
@@ -134,33 +238,41 @@ def _simulate(case, threads, progress, stop) -> RunRecord:
                 reason = (f"time step collapsed to {info.dt:.3g} s at t = {t:.6g} s "
                           f"(vmax {info.vmax:.3g} m/s, eta_max {info.eta_max:.3g} Pa s)")
                 break
-            dt_min, dt_max = min(dt_min, info.dt), max(dt_max, info.dt)
+            loop.dt_min, loop.dt_max = min(loop.dt_min, info.dt), max(loop.dt_max, info.dt)
             if not engine.step(dt):
                 status, reason = engine.status, engine.status_reason
                 break
             if progress is not None and time.perf_counter() - last_report > 0.2:
                 last_report = time.perf_counter()
-                progress(engine.time, dt, engine.steps, last_report - wall0)
-    except KeyboardInterrupt:
+                progress(engine.time, dt, engine.steps, wall(), expected())
+    except KeyboardInterrupt:         # inside a step: the last periodic checkpoint stays
         status, reason = "failed", f"interrupted at t = {engine.time:.6g} s"
+        interrupted = True
     except (ValueError, FloatingPointError, ZeroDivisionError, MemoryError) as exc:
         status, reason = "failed", f"{type(exc).__name__} at t = {engine.time:.6g} s: {exc}"
     if len(recorder.times) == 0 or recorder.times[-1] < engine.time:
-        recorder.record(engine.time, _depths(engine, gauge_x))
+        recorder.record(engine.time, _depths(engine, gauge_x), _front(engine, threshold, x_end))
+    if status == "unstable" and (not loop.snapshots or loop.snapshots[-1].time < engine.time):
+        loop.snapshots.append(_snapshot(engine))     # the state that went bad, for diagnosis
+    dt_min, dt_max = loop.dt_min, loop.dt_max
     if progress is not None:
-        progress(engine.time, dt_max if dt_max > 0 else 0.0, engine.steps,
-                 time.perf_counter() - wall0)
+        progress(engine.time, dt_max if dt_max > 0 else 0.0, engine.steps, wall(),
+                 engine.time if not interrupted else expected())
+    times = recorder.times
+    fronts = recorder.front_position
     return RunRecord(
-        gauge_names=names, gauge_x=gauge_x, times=np.asarray(recorder.times, dtype=np.float64),
+        gauge_names=names, gauge_x=gauge_x, times=times,
         depths=np.asarray(recorder.depths, dtype=np.float64),
         arrival_time=np.asarray(recorder.arrival_time, dtype=np.float64),
-        threshold=case.gauge_settings.threshold, status=status, status_reason=reason,
+        threshold=threshold, status=status, status_reason=reason,
         fluid_particles=flume.n_fluid, wall_particles=flume.n_wall, steps=engine.steps,
-        simulated_time=engine.time, wall_time=time.perf_counter() - wall0, dp=case.numerics.dp,
+        simulated_time=engine.time, wall_time=wall(), dp=case.numerics.dp,
         smoothing_length=engine.o.h, sound_speed=flume.sound_speed,
         dt_min=dt_min if dt_min < math.inf else math.nan,
         dt_max=dt_max if dt_max > 0 else math.nan, outflow_particles=engine.removed,
         viscous_scheme=case.numerics.viscous_scheme,
         viscous_iterations=engine.viscous_iterations,
         viscous_iterations_max=engine.viscous_iterations_max,
-        threading_layer=threading_layer(), snapshots=snapshots)
+        threading_layer=threading_layer(), snapshots=loop.snapshots,
+        front_position=fronts, front_velocity=front_velocity(times, fronts),
+        front_spacing=FRONT_SPACING, interrupted=interrupted)

@@ -164,3 +164,160 @@ end_time = {end_time!r}
 stop_after_last_arrival = {stop_after!r}
 threads = 1
 {extra}"""
+
+
+# -- viscoplastic arrest (tests/test_viscoplastic_arrest.py, benchmarks/viscoplastic_arrest.py) ---
+
+def incline_layer(n_layers, length_cells, dp, layers, rho0, c, g_normal):
+    """Uniform layer of n_layers rows (depth h = n_layers dp) on a bed y = 0, periodic in x over
+    length_cells dp, `layers` rows of Morris wall particles below, free surface above. Density
+    hydrostatic in the bed-normal gravity g_normal = g cos(theta): rho = rho0 + rho0 g_normal
+    (h - y) / c^2, mass rho dp^2 (as `tank`). Returns (particles, h)."""
+    h = n_layers * dp
+    xf, yf = lattice(length_cells, n_layers, dp)
+    xb, yb = lattice(length_cells, layers, dp, 0.0, -layers * dp)
+    nf = xf.size
+    x = np.concatenate([xf, xb])
+    y = np.concatenate([yf, yb])
+    n = x.size
+    ny = np.zeros(n)
+    ny[nf:] = 1.0                                   # bed line y = 0, normal +y
+    rho = np.concatenate([rho0 + rho0 * g_normal * (h - yf) / c ** 2, np.full(xb.size, rho0)])
+    parts = ParticleArrays(x=x, y=y, u=np.zeros(n), v=np.zeros(n), rho=rho, mass=rho * dp * dp,
+                           n_fluid=nf, wall_nx=np.zeros(n), wall_ny=ny, wall_off=np.zeros(n))
+    return parts, h
+
+
+def _on_bed_against_back_wall(xf, yf, top, dp, layers, rho0, c, g_normal, bed_length,
+                              wall_height):
+    """Fluid particles (xf, yf) with the depth `top` of their column, against a vertical back
+    wall x = 0 on a bed y = 0 that runs to x = bed_length (open: no end wall; the bed's wall layers
+    extend a kernel support beyond). Morris walls as the flume's (mudflow_cli.geometry.morris_walls:
+    bed, back wall, the corner on the bisector); hydrostatic density
+    rho0 + rho0 g_normal (top - y) / c^2, mass rho dp^2."""
+    from mudflow_cli.geometry import morris_walls
+    xw, yw, nx, ny, off = morris_walls(0.0, bed_length, False, wall_height, dp, layers)
+    nf = xf.size
+    rho_f = rho0 + rho0 * g_normal * (top - yf) / c ** 2
+    x = np.concatenate([xf, xw])
+    y = np.concatenate([yf, yw])
+    n = x.size
+    rho = np.concatenate([rho_f, np.full(xw.size, rho0)])
+    zeros = np.zeros(nf)
+    return ParticleArrays(x=x, y=y, u=np.zeros(n), v=np.zeros(n), rho=rho, mass=rho * dp * dp,
+                          n_fluid=nf, wall_nx=np.concatenate([zeros, nx]),
+                          wall_ny=np.concatenate([zeros, ny]),
+                          wall_off=np.concatenate([zeros, off]))
+
+
+def box_against_back_wall(width_cells, height_cells, dp, layers, rho0, c, g_normal, bed_length):
+    """Box of fluid 0 <= x <= W = width_cells dp, 0 <= y <= H = height_cells dp, at rest against a
+    vertical back wall x = 0 on an open bed y = 0 to x = bed_length, the back wall 2 H high
+    (`_on_bed_against_back_wall`). In the bed frame (gravity (g sin theta, -g cos theta)) this is
+    the flume's "box" reservoir with the gate removed. Returns (particles, W, H)."""
+    W, H = width_cells * dp, height_cells * dp
+    xf, yf = lattice(width_cells, height_cells, dp)
+    parts = _on_bed_against_back_wall(xf, yf, np.full(xf.size, H), dp, layers, rho0, c,
+                                      g_normal, bed_length, 2.0 * H)
+    return parts, W, H
+
+
+def heap_against_back_wall(depth, x_end, dp, layers, rho0, c, g_normal, bed_length):
+    """A deposit of depth `depth(x)` [m] (a vectorised function, x from the back wall x = 0 to
+    the tip x_end) at rest on the bed: the square lattice of spacing dp cut by the profile, each
+    column x_j = (j + 1/2) dp holding round(depth(x_j) / dp) particles (its top within dp/2 of
+    the profile), hydrostatic in its own column. Returns (particles, column tops [m] at x_j)."""
+    xc = (np.arange(int(math.ceil(x_end / dp))) + 0.5) * dp
+    xc = xc[xc < x_end]
+    counts = np.floor(np.maximum(depth(xc), 0.0) / dp + 0.5).astype(int)
+    xf = np.repeat(xc, counts)
+    yf = np.concatenate([(np.arange(k) + 0.5) * dp for k in counts])
+    top = np.repeat(counts * dp, counts)
+    wall_height = float(counts.max()) * dp * 2.0
+    parts = _on_bed_against_back_wall(xf, yf, top, dp, layers, rho0, c, g_normal, bed_length,
+                                      wall_height)
+    return parts, counts * dp
+
+
+def film_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples=4001):
+    """Exact steady film of the implemented (capped, regularised) model on an infinite slope:
+    the stress at height s above the bed is rho g_along (h - s) (g_along = g sin theta), zero at
+    the free surface s = h -- the channel half of `hb_regularised_profile` with H = h, F = g_along.
+    """
+    return hb_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples)
+
+
+def papanastasiou_creep_surface_speed(h, h_stop, B):
+    """Surface speed of a layer thinner than h_stop in the limit of large B with the power-law
+    term dropped: tau_c (1 - exp(-B g)) = tau(s) = tau_c (h - s) / h_stop gives
+    g(s) = -ln(1 - (h - s)/h_stop) / B, and u(h) = int_0^h g ds
+    = (h_stop / B) [r + (1 - r) ln(1 - r)],  r = h / h_stop < 1.
+    For r -> 0 this is rho g sin(theta) h^2 / (2 B tau_c), the Newtonian film of viscosity B tau_c."""
+    r = h / h_stop
+    return h_stop / B * (r + (1.0 - r) * math.log1p(-r))
+
+
+def slump_profile(d, tau_c, rho, g):
+    """Arrested depth on a horizontal bed at distance d behind the front: h = sqrt(2 tau_c d / (rho g))
+    (basal shear stress rho g h |dh/dx| = tau_c, shallow layer)."""
+    return np.sqrt(2.0 * tau_c * np.maximum(d, 0.0) / (rho * g))
+
+
+def slump_runout(area, tau_c, rho, g):
+    """Front position of a slump of area `area` (per unit width) arrested against a back wall (or
+    one half of a symmetric heap): area = int_0^xf sqrt(2 tau_c d / (rho g)) dd
+    = (2/3) sqrt(2 tau_c / (rho g)) xf^(3/2), so xf = (3 area / (2 sqrt(2 tau_c / (rho g))))^(2/3)."""
+    return (1.5 * area / math.sqrt(2.0 * tau_c / (rho * g))) ** (2.0 / 3.0)
+
+
+def coussot_depth(d, tau_c, rho, g, theta):
+    """Arrested depth (normal to the bed) at distance d behind the tip of a deposit on a slope
+    theta (Coussot, Proust & Ancey 1996): D = -H - ln(1 - H), H = rho g h sin(theta) / tau_c,
+    D = rho g d sin(theta)^2 / (tau_c cos(theta)); solved for H by bisection (D is monotone in
+    H on [0, 1))."""
+    sin, cos = math.sin(theta), math.cos(theta)
+    D = np.atleast_1d(np.asarray(d, dtype=np.float64)) * rho * g * sin * sin / (tau_c * cos)
+    lo, hi = np.zeros_like(D), np.ones_like(D)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        low = -mid - np.log1p(-mid) < D
+        lo = np.where(low, mid, lo)
+        hi = np.where(low, hi, mid)
+    return 0.5 * (lo + hi) * tau_c / (rho * g * sin)
+
+
+def coussot_runout(area, tau_c, rho, g, theta):
+    """Distance from the back wall to the tip of a deposit of area `area` per unit width whose
+    whole length follows Coussot's profile (arrested against the wall): with
+    h = H h_stop, d = D d_s (h_stop = tau_c/(rho g sin), d_s = tau_c cos/(rho g sin^2)) and
+    dD = H dH / (1 - H), area = h_stop d_s [-H_w^2/2 - H_w - ln(1 - H_w)], H_w the depth at the
+    wall; the runout is D_w d_s with D_w = -H_w - ln(1 - H_w)."""
+    sin, cos = math.sin(theta), math.cos(theta)
+    h_stop, d_s = tau_c / (rho * g * sin), tau_c * cos / (rho * g * sin * sin)
+    target = area / (h_stop * d_s)
+    lo, hi = 0.0, 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if -0.5 * mid * mid - mid - math.log1p(-mid) < target:
+            lo = mid
+        else:
+            hi = mid
+    H = 0.5 * (lo + hi)
+    return (-H - math.log1p(-H)) * d_s
+
+
+def deposit_depth(engine, xs, mirror_x=None):
+    """Free-surface depth [m] at the bed positions xs, read as a gauge reads it
+    (mudflow_cli.gauges.gauge_depths: fluid fraction 0.5, bed mirror). With mirror_x, the fluid is
+    also mirrored in the vertical plane x = mirror_x (a back wall that is a symmetry plane), so
+    the reading is not cut short by the missing kernel support within 2h of that wall."""
+    from mudflow_cli.gauges import gauge_depths
+    nf = engine.nf
+    live = engine.live
+    x, y = engine.x[:nf][live], engine.y[:nf][live]
+    vol = engine.mass[:nf][live] / engine.rho[:nf][live]
+    if mirror_x is not None:
+        x = np.concatenate([x, 2.0 * mirror_x - x])
+        y = np.concatenate([y, y])
+        vol = np.concatenate([vol, vol])
+    return gauge_depths(x, y, vol, np.ones(x.size, bool), xs, engine.o.h, engine.o.dp)

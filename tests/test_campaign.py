@@ -362,21 +362,30 @@ def fake_arrivals(case) -> np.ndarray:
     return np.array([g.x * (1.0 + m.consistency / m.yield_stress) for g in case.gauges])
 
 
+def fake_front(case, times) -> np.ndarray:
+    """A stand-in front: moves at 1 / tau_c m/s, NaN at t = 0."""
+    front = times / case.material.yield_stress
+    front[0] = np.nan
+    return front
+
+
 class FakeRunner:
     """Writes a real run dataset (io.netcdf) whose numbers are a function of the case."""
 
     def __init__(self, raise_for=(), unstable_for=(), interrupt_after=None, failed_for=()):
         self.calls: list[str] = []
+        self.resumed: list[tuple[str, bool]] = []      # (run id, resume) of every call
         self.raise_for, self.unstable_for = set(raise_for), set(unstable_for)
         self.failed_for = set(failed_for)
         self.interrupt_after = interrupt_after
 
-    def __call__(self, case, out_path, threads, progress=None):
+    def __call__(self, case, out_path, threads, progress=None, resume=False):
         from mudflow_cli.io.netcdf import build_run_dataset, write_netcdf_atomic
         from mudflow_cli.records import RunRecord
 
         assert threads == 1
         sha = case_sha256(case)
+        self.resumed.append((sha[:16], resume))
         if self.interrupt_after is not None and len(self.calls) >= self.interrupt_after:
             raise KeyboardInterrupt
         self.calls.append(sha[:16])
@@ -395,7 +404,8 @@ class FakeRunner:
                            else "interrupted at t = 0.1 s" if failed else ""),
             fluid_particles=10, wall_particles=5, steps=len(times), simulated_time=float(times[-1]),
             wall_time=0.01, dp=case.numerics.dp, smoothing_length=1.5 * case.numerics.dp,
-            sound_speed=5.0)
+            sound_speed=5.0, front_position=fake_front(case, times),
+            front_velocity=np.full(times.shape, 1.0 / case.material.yield_stress))
         ds = build_run_dataset(record, case_to_toml(case), sha, case.case.name, case.observations)
         write_netcdf_atomic(ds, out_path)
         return ds
@@ -623,6 +633,42 @@ def test_dry_run_lists_every_run_and_its_state_and_runs_nothing(tmp_path, fake_r
         (r.params["material.yield_stress"], r.params["material.consistency"]) for r in cfg.runs]
 
 
+def test_merged_dataset_has_every_runs_front(tmp_path, fake_runner):
+    fake_runner()
+    path = write_campaign(tmp_path, HB)
+    out = tmp_path / "hb.nc"
+    assert run_sweep(path, output=out) == 0
+    cfg = load_campaign(path)
+    ds = xr.load_dataset(out)
+    t = ds["elapsed_time"].values
+    assert ds["front_position"].dims == ("run", "elapsed_time")
+    assert ds["front_position"].attrs["units"] == "m" and ds["front_velocity"].attrs["units"] == "m/s"
+    for i, r in enumerate(cfg.runs):
+        np.testing.assert_array_equal(ds["front_position"].values[i], fake_front(r.case, t.copy()))
+        np.testing.assert_array_equal(ds["front_velocity"].values[i], 1.0 / r.case.material.yield_stress)
+
+
+def test_a_run_with_a_checkpoint_is_resumed_by_the_next_sweep(tmp_path, fake_runner, capsys):
+    from mudflow_cli.io.checkpoint import checkpoint_path
+
+    path = write_campaign(tmp_path, HB)
+    cfg = load_campaign(path)
+    runs_dir = tmp_path / "runs" / "hb"
+    killed = cfg.runs[1]
+    camp.prepare_run_dir(runs_dir, killed)
+    checkpoint_path(runs_dir / killed.run_id / "result.nc").write_bytes(b"state")  # the fake ignores it
+    (runs_dir / killed.run_id / "progress.json").write_text('{"t": 0.1}')          # a stale one
+    assert camp.run_state(runs_dir, killed) == "resume"
+    assert run_sweep(path, dry_run=True, output=tmp_path / "hb.nc") == 0
+    rows = {line.split()[0]: line.split()[1] for line in capsys.readouterr().out.splitlines()
+            if line.split() and line.split()[0] in {r.run_id for r in cfg.runs}}
+    assert rows[killed.run_id] == "resume" and set(rows.values()) == {"todo", "resume"}
+    fake = fake_runner()
+    assert run_sweep(path, output=tmp_path / "hb.nc") == 0
+    assert dict(fake.resumed) == {r.run_id: r.run_id == killed.run_id for r in cfg.runs}
+    assert not list(runs_dir.glob("*/progress.json"))                # removed at the end of a run
+
+
 def test_bad_command_line_is_a_user_error(tmp_path):
     path = write_campaign(tmp_path, HB)
     with pytest.raises(UserError, match="--backend: expected one of loky, dask, got 'mpi'"):
@@ -705,10 +751,10 @@ def test_real_failure_is_isolated(tmp_path, monkeypatch):
     doomed = cfg.runs[0].run_id
     real_run_case = runner_module.run_case
 
-    def flaky(case, out_path, threads, progress=None):
+    def flaky(case, out_path, threads, progress=None, resume=False):
         if case_sha256(case).startswith(doomed):
             raise FloatingPointError("NaN in density at step 12")
-        return real_run_case(case, out_path, threads, progress)
+        return real_run_case(case, out_path, threads, progress, resume=resume)
 
     monkeypatch.setattr(runner_module, "run_case", flaky)
     out = tmp_path / "real.nc"

@@ -57,10 +57,10 @@ def files(tmp_path_factory):
     doomed = cfg.runs[0].run_id
     real_run_case = runner_module.run_case
 
-    def flaky(case, out_path, threads, progress=None):
+    def flaky(case, out_path, threads, progress=None, resume=False):
         if case_sha256(case).startswith(doomed):
             raise FloatingPointError("NaN in density at step 12")
-        return real_run_case(case, out_path, threads, progress)
+        return real_run_case(case, out_path, threads, progress, resume=resume)
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(runner_module, "run_case", flaky)

@@ -173,8 +173,9 @@ def runner(monkeypatch):
     calls: list[dict] = []
     state = {"status": "ok", "arrival": [1.25, float("nan")], "observed": None, "raise": None}
 
-    def run_case(case, out_path, threads, progress):
-        calls.append({"case": case, "out_path": Path(out_path), "threads": threads, "progress": progress})
+    def run_case(case, out_path, threads, progress, resume=False):
+        calls.append({"case": case, "out_path": Path(out_path), "threads": threads, "progress": progress,
+                      "resume": resume})
         if state["raise"] is not None:
             raise state["raise"]
         return fake_dataset(state["status"], state["arrival"], state["observed"])

@@ -49,7 +49,8 @@ def full() -> dict:
         viscous_scheme="explicit", viscous_tolerance=1e-7, wall_impedance="acoustic",
         density_update="predictor",
     )
-    raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2}
+    raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2,
+                  "checkpoint_interval": 60.0}
     raw["output"] = {"snapshot_interval": 0.1, "vtu": True}
     raw["observations"] = {"source": "a test", "relative_sigma": 0.1, "arrival_time": {"G1": 1.5, "G3": 4.0}}
     return raw
@@ -373,7 +374,8 @@ def test_case_to_toml_has_every_default_and_omits_none():
     assert set(data) == {"case", "material", "geometry", "gauges", "gauge_settings", "numerics", "run", "output"}
     assert "max_viscosity" not in data["material"] and "reservoir_length" not in data["geometry"]
     assert data["numerics"]["artificial_viscosity"] == {"alpha": 0.0, "beta": 0.0}
-    assert data["run"] == {"end_time": 8.0, "stop_after_last_arrival": 0.5, "threads": 0}
+    assert data["run"] == {"end_time": 8.0, "stop_after_last_arrival": 0.5, "threads": 0,
+                           "checkpoint_interval": 300.0}
     assert text.count("[[gauges]]") == 3
 
 
@@ -402,10 +404,13 @@ def test_hash_changes_with_physics(key, value):
 def test_hash_is_the_sha256_of_the_canonical_toml_with_default_threads():
     import hashlib
 
-    c = validate_case(with_(minimal(), run__threads=3), SRC)
-    expected_text = case_to_toml(validate_case(minimal(), SRC))
+    c = validate_case(with_(minimal(), run__threads=3, run__checkpoint_interval=5.0), SRC)
+    # run.checkpoint_interval is not part of the identity: the hashes of cases written before
+    # the key existed stay the same
+    expected_text = case_to_toml(validate_case(minimal(), SRC)).replace("checkpoint_interval = 300.0\n", "")
+    assert "checkpoint_interval" not in expected_text
     assert case_sha256(c) == hashlib.sha256(expected_text.encode()).hexdigest()
-    assert c.run.threads == 3  # the case itself is not modified
+    assert c.run.threads == 3 and c.run.checkpoint_interval == 5.0  # the case is not modified
 
 
 # ----------------------------------------------------------------------------- observations

@@ -201,3 +201,21 @@ def test_recorder_empty_and_errors():
         GaugeRecorder(["A"], [1.0], 0.002, 0.0)
     with pytest.raises(ValueError):
         GaugeRecorder(["A"], [1.0], 0.0, 0.005)
+
+
+def test_recorder_state_round_trip_and_front():
+    rec = GaugeRecorder(["a", "b"], [0.1, 0.2], threshold=0.01, interval=0.05)
+    rec.record(0.0, [0.0, 0.0], front=0.02)
+    rec.record(0.05, [0.02, 0.0], front=0.11)
+    rec.record(0.1003, [0.03, 0.0])                       # no front given: NaN
+    back = GaugeRecorder(["a", "b"], [0.1, 0.2], threshold=0.01, interval=0.05)
+    back.restore(rec.state())
+    for name in ("times", "depths", "arrival_time", "front_position"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(rec, name))
+    np.testing.assert_array_equal(rec.front_position[:2], [0.02, 0.11])
+    assert np.isnan(rec.front_position[2])
+    assert back.next_time == rec.next_time and back.due(0.15) and not back.due(0.14)
+    back.record(0.15, [0.03, 0.02], front=0.21)
+    assert back.all_arrived and back.last_arrival == 0.15
+    with pytest.raises(ValueError):
+        GaugeRecorder(["a"], [0.1], 0.01, 0.05).restore(rec.state())

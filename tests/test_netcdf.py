@@ -110,7 +110,7 @@ def test_every_variable_has_cf_units_and_long_name(tmp_path):
         "elapsed_time": "s", "gauge_x": "m", "arrival_time": "s", "depth": "m", "observed_arrival_time": "s",
         "snapshot_time": "s", "particle_x": "m", "particle_y": "m", "particle_u": "m/s",
         "particle_v": "m/s", "particle_pressure": "Pa", "particle_density": "kg/m3",
-        "particle_viscosity": "Pa s",
+        "particle_viscosity": "Pa s", "front_position": "m", "front_velocity": "m/s",
     }
     back = open_mudsph_dataset(write_netcdf_atomic(ds, tmp_path / "run.nc"))
     for d in (ds, back):
@@ -122,6 +122,25 @@ def test_every_variable_has_cf_units_and_long_name(tmp_path):
         for name in ("elapsed_time", "snapshot_time"):   # seconds after the gate opened, not dates
             assert "standard_name" not in d[name].attrs and "since" not in d[name].attrs["units"]
             assert d[name].dtype == np.float64
+
+
+def test_front_position_and_velocity_variables(tmp_path):
+    record = make_record()
+    assert build(record)["front_position"].isnull().all()          # a record without a front
+    record.front_position = np.array([np.nan, 0.0, 0.01, 0.03, 0.05, 0.06, 0.065])
+    record.front_velocity = np.linspace(0.0, 1.0, 7)
+    record.front_spacing = 0.001
+    ds = build(record)
+    for name in ("front_position", "front_velocity"):
+        assert ds[name].dims == ("elapsed_time",)
+        assert ds[name].attrs["grid_spacing_m"] == 0.001 and ds[name].attrs["threshold_m"] == 0.001
+        assert "docs/gauges.md" in ds[name].attrs["comment"]
+    back = open_mudsph_dataset(write_netcdf_atomic(ds, tmp_path / "run.nc"))
+    np.testing.assert_array_equal(back["front_position"].values, record.front_position)
+    np.testing.assert_array_equal(back["front_velocity"].values, record.front_velocity)
+    record.front_velocity = np.zeros(3)
+    with pytest.raises(ValueError, match="front_velocity"):
+        build(record)
 
 
 def test_round_trip_every_variable_and_attribute(tmp_path):

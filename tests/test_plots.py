@@ -164,11 +164,20 @@ def test_pressure_snapshot_needs_particles(tmp_path):
 
 def test_write_all(tmp_path):
     files = plots.write_all(scored_campaign(), tmp_path / "camp")
-    assert [f.name for f in files] == ["arrival_times.png", "performance_index.png", "performance_heatmap.png"]
+    assert [f.name for f in files] == ["arrival_times.png", "depth_histories.png",
+                                       "performance_index.png", "performance_heatmap.png"]
     assert all(is_png(f) for f in files)
     run = builders.make_run(snapshots=True)
     files = plots.write_all(run, tmp_path / "run")
-    assert [f.name for f in files] == ["arrival_times.png", "pressure_snapshot.png"]
+    assert [f.name for f in files] == ["arrival_times.png", "depth_histories.png",
+                                       "pressure_snapshot.png", "velocity_field.png",
+                                       "velocity_field.gif"]
+    files = plots.write_all(with_histories(run), tmp_path / "run2", field="viscosity",
+                            animation=False)
+    assert [f.name for f in files] == ["arrival_times.png", "depth_histories.png", "front.png",
+                                       "pressure_snapshot.png", "viscosity_field.png"]
+    with pytest.raises(UserError, match="--field"):
+        plots.write_all(run, tmp_path / "run3", field="vorticity")
     # a reference-scored dataset recovers mu_k from its reference run for Fig. 2
     ds = builders.make_campaign()
     scored = scoring.score_dataset(ds, scoring.observations_from_reference(ds, "3"))
@@ -184,8 +193,16 @@ def test_plot_command(tmp_path, capsys):
     plot(src, output=tmp_path / "figs", time=0.2)
     out = capsys.readouterr().out
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
-    assert names == ["arrival_times.png", "performance_index.png", "pressure_snapshot.png"]
-    assert out.count("wrote ") == 3
+    assert names == ["arrival_times.png", "depth_histories.png", "performance_index.png",
+                     "pressure_snapshot.png", "velocity_field.gif", "velocity_field.png"]
+    assert out.count("wrote ") == 6
+    plot(src, output=tmp_path / "f2", field="pressure", times="0.1,0.3", animation=False)
+    assert not (tmp_path / "f2" / "pressure_field.gif").exists()
+    assert (tmp_path / "f2" / "pressure_field.png").is_file()
+    with pytest.raises(UserError, match="--times"):
+        plot(src, output=tmp_path / "f3", times="0.1,abc")
+    with pytest.raises(UserError, match="--field"):
+        plot(src, output=tmp_path / "f3", field="vorticity")
 
 
 # --------------------------------------------------------------------------- runs that are not ok
@@ -281,3 +298,148 @@ def test_all_ok_figures_have_no_not_ok_marks(tmp_path):
     assert "not ok" not in " ".join(t.get_text() for t in bars.get_legend().get_texts())
     heat = plots.plot_index_heatmap(ds, tmp_path / "c.png").axes[0]
     assert heat.get_legend() is None and not [p for p in heat.patches if p.get_gid() == "not-ok"]
+
+
+# --------------------------------------------------------------------------- histories, fields
+
+def with_histories(ds, seed=3):
+    """ds with distinctive depth, front_position and front_velocity (NaN here and there)."""
+    rng = np.random.default_rng(seed)
+    ds = ds.copy()
+    depth = rng.uniform(0.0, 0.02, ds["depth"].shape)
+    depth.reshape(-1)[::7] = np.nan
+    ds["depth"] = (ds["depth"].dims, depth, ds["depth"].attrs)
+    dims = ("run", "elapsed_time") if "run" in ds.dims else ("elapsed_time",)
+    shape = tuple(ds.sizes[d] for d in dims)
+    front = np.cumsum(rng.uniform(0.0, 0.5, shape), axis=-1)
+    front[..., 0] = np.nan
+    ds["front_position"] = (dims, front, {"units": "m"})
+    ds["front_velocity"] = (dims, rng.uniform(0.0, 1.0, shape), {"units": "m/s"})
+    return ds
+
+
+def run_lines(ax):
+    return [line for line in ax.get_lines() if line.get_gid() == "run"]
+
+
+def test_depth_histories_one_panel_per_gauge_runs_coloured_by_the_parameter(tmp_path):
+    from matplotlib.colors import to_rgba
+
+    ds = with_histories(not_ok_campaign())
+    o = builders.obs({"G1": 1.0, "G3": 3.3}, sigma=0.1)
+    fig = plots.plot_depth_histories(ds, o, tmp_path / "d.png")
+    assert is_png(tmp_path / "d.png")
+    panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    assert len(panels) == 3
+    t = ds["elapsed_time"].values
+    for k, ax in enumerate(panels):
+        lines = run_lines(ax)
+        assert len(lines) == 9
+        for i, line in enumerate(lines):
+            depth = ds["depth"].values[i, :, k]
+            ok = np.isfinite(depth)
+            np.testing.assert_array_equal(line.get_xdata(), t[ok])
+            np.testing.assert_array_equal(line.get_ydata(), depth[ok])
+            if i in NOT_OK:
+                assert line.get_linestyle() == "--"
+                assert to_rgba(line.get_color()) == to_rgba(plots.NOT_OK_COLOR)
+        assert "[m]" in ax.get_ylabel() and builders.GAUGES[k] in ax.get_ylabel()
+        observed = [line for line in ax.get_lines() if line.get_gid() == "observed"]
+        if builders.GAUGES[k] in ("G1", "G3"):
+            (mark,) = observed
+            assert list(mark.get_xdata()) == [{"G1": 1.0, "G3": 3.3}[builders.GAUGES[k]]] * 2
+        else:
+            assert observed == []
+    assert panels[-1].get_xlabel().endswith("[s]")
+    # coloured by the first swept parameter (yield_stress): equal tau_c, equal colour
+    colours = [to_rgba(line.get_color()) for line in run_lines(panels[0])]
+    tau = ds["yield_stress"].values
+    assert colours[0] == colours[1] and colours[0] != colours[3] and tau[0] == tau[1] != tau[3]
+    (bar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+    assert "yield stress [Pa]" in bar.get_xlabel()
+    legend = [text.get_text() for text in panels[0].get_legend().get_texts()]
+    assert f"{scoring.run_label(ds, 4)} [unstable]" in legend
+    assert "observed mean arrival" in legend
+    assert "run not ok (unstable, failed): not a result" in legend
+    assert "hb-grid" in fig.get_suptitle()
+
+
+def test_depth_histories_of_a_run_show_the_threshold(tmp_path):
+    run = with_histories(builders.make_run())
+    run.attrs["threshold_m"] = 0.005
+    fig = plots.plot_depth_histories(run, None, tmp_path / "d.png")
+    for k, ax in enumerate(fig.axes):
+        (line,) = run_lines(ax)
+        ok = np.isfinite(run["depth"].values[:, k])
+        np.testing.assert_array_equal(line.get_ydata(), run["depth"].values[ok, k])
+        (threshold,) = [line for line in ax.get_lines() if line.get_gid() == "threshold"]
+        assert list(threshold.get_ydata()) == [0.005, 0.005]
+    assert "synthetic" in fig.get_suptitle()
+    assert fig.axes[0].get_legend() is not None
+
+
+def test_front_position_and_velocity(tmp_path):
+    ds = with_histories(not_ok_campaign())
+    fig = plots.plot_front(ds, tmp_path / "f.png")
+    assert is_png(tmp_path / "f.png")
+    ax_x, ax_v = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    t = ds["elapsed_time"].values
+    for ax, name in ((ax_x, "front_position"), (ax_v, "front_velocity")):
+        lines = run_lines(ax)
+        assert len(lines) == 9
+        for i, line in enumerate(lines):
+            values = ds[name].values[i]
+            ok = np.isfinite(values)
+            np.testing.assert_array_equal(line.get_xdata(), t[ok])
+            np.testing.assert_array_equal(line.get_ydata(), values[ok])
+            assert (line.get_linestyle() == "--") == (i in NOT_OK)
+    assert ax_x.get_ylabel().endswith("[m]") and ax_v.get_ylabel().endswith("[m/s]")
+    assert ax_v.get_xlabel().endswith("[s]")
+    gauges = [line for line in ax_x.get_lines() if line.get_gid() == "gauge"]
+    assert [line.get_ydata()[0] for line in gauges] == builders.GAUGE_X
+    legend = [text.get_text() for text in ax_x.get_legend().get_texts()]
+    assert "gauge positions" in legend and f"{scoring.run_label(ds, 7)} [failed]" in legend
+    assert "hb-grid" in fig.get_suptitle()
+    with pytest.raises(UserError, match="front_position"):
+        plots.plot_front(builders.make_run(), tmp_path / "g.png")
+
+
+@pytest.mark.parametrize("field", ["velocity", "viscosity", "pressure"])
+def test_particle_field_at_chosen_times(tmp_path, field):
+    ds = builders.make_run(snapshots=True)
+    ds["particle_u"] = ds["particle_x"] * 2.0
+    ds["particle_v"] = ds["particle_y"] * -1.0
+    ds["particle_viscosity"] = ds["particle_x"] * 10.0 + 1.0
+    fig = plots.plot_particle_field(ds, field, [0.11, 0.29, 0.31], tmp_path / "p.png")
+    assert is_png(tmp_path / "p.png")
+    panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+    assert len(panels) == 2                                 # 0.29 and 0.31: the same snapshot
+    for ax, k in zip(panels, (0, 2)):
+        snap = ds.isel(snapshot=k)
+        x, y = snap["particle_x"].values, snap["particle_y"].values
+        expected = {"velocity": np.hypot(snap["particle_u"].values, snap["particle_v"].values),
+                    "viscosity": snap["particle_viscosity"].values,
+                    "pressure": snap["particle_pressure"].values}[field]
+        live = np.isfinite(x) & np.isfinite(expected)
+        (points,) = [c for c in ax.collections if c.get_gid() == "particles"]
+        np.testing.assert_array_equal(points.get_offsets(), np.column_stack([x[live], y[live]]))
+        np.testing.assert_array_equal(points.get_array(), expected[live])
+        assert f"{ds['snapshot_time'].values[k]:.3f}" in ax.get_title()
+        assert ax.get_xlabel() in ("", "x along the bed from the gate [m]")
+        assert ax.get_ylabel().endswith("[m]") and ax.get_legend() is not None
+    (bar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+    assert bar.get_ylabel() == plots.PARTICLE_FIELDS[field][0]
+    assert "synthetic" in fig.get_suptitle()
+
+
+def test_particle_field_animation_is_a_gif_with_one_frame_per_snapshot(tmp_path):
+    from PIL import Image
+
+    ds = builders.make_run(snapshots=True)
+    fig = plots.animate_particle_field(ds, "pressure", tmp_path / "a.gif", fps=5)
+    with Image.open(tmp_path / "a.gif") as gif:
+        assert gif.format == "GIF" and gif.n_frames == 3
+    assert fig.mudsph_frames == list(ds["snapshot_time"].values)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif"]        # nothing else left
+    with pytest.raises(UserError, match="snapshot"):
+        plots.animate_particle_field(builders.make_run(), "pressure", tmp_path / "b.gif")

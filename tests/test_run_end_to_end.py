@@ -134,3 +134,30 @@ def test_an_interrupted_run_writes_what_it_has_with_its_reason(tmp_path):
     ds = xr.open_dataset(out)
     assert ds.attrs["status"] == "failed" and "interrupted" in ds.attrs["status_reason"]
     assert ds.attrs["simulated_time_s"] > 0 and ds.sizes["elapsed_time"] > 1
+    # Ctrl-C lands between steps: the state there is checkpointed, for `mudsph run --resume`
+    from mudflow_cli.io.checkpoint import checkpoint_path, read_header
+
+    head = read_header(checkpoint_path(out))
+    assert head["simulated_time_s"] == ds.attrs["simulated_time_s"]
+    assert f"checkpoint: {checkpoint_path(out)}" in stderr
+
+
+def test_run_writes_front_position_and_velocity(tiny_run):
+    proc, out = tiny_run
+    ds = xr.open_dataset(out)
+    t = ds["elapsed_time"].values
+    front = ds["front_position"].values
+    velocity = ds["front_velocity"].values
+    assert ds["front_position"].dims == ("elapsed_time",) and ds["front_position"].attrs["units"] == "m"
+    assert ds["front_velocity"].attrs["units"] == "m/s"
+    ok = np.isfinite(front)
+    assert ok[-1] and ok.sum() > 0.9 * ok.size
+    spacing = ds["front_position"].attrs["grid_spacing_m"]
+    np.testing.assert_allclose(front[ok] / spacing, np.round(front[ok] / spacing), atol=1e-6)
+    # the front passes each gauge when the gauge sees the arrival (same threshold, same depth)
+    for x, arrival in zip(ds["gauge_x"].values, ds["arrival_time"].values):
+        k = np.searchsorted(t, arrival)
+        assert front[k] >= x - 1e-9 and (k == 0 or not front[k - 1] >= x + spacing)
+    interior = np.arange(1, t.size - 1)
+    np.testing.assert_allclose(velocity[interior], (front[interior + 1] - front[interior - 1])
+                               / (t[interior + 1] - t[interior - 1]))

@@ -479,7 +479,8 @@ def test_score_command_writes_scored_copy(tmp_path, io_modules, capsys):
     means = [float(r.split()[-2]) for r in rows]
     assert means == sorted(means, reverse=True)
     assert {p.name for p in (tmp_path / "fig").iterdir()} == {
-        "arrival_times.png", "performance_index.png", "performance_heatmap.png"}
+        "arrival_times.png", "depth_histories.png", "performance_index.png",
+        "performance_heatmap.png"}
 
 
 def test_score_command_in_place_and_reference(tmp_path, io_modules, capsys):

@@ -28,6 +28,9 @@ def run(
         None, "--threads", min=0, help="Numba threads, 0 = all cores (default: run.threads of the case)."
     ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue from OUT.nc.checkpoint (written every run.checkpoint_interval "
+        "s of wall time) if there is one; the result is the same as an uninterrupted run's."),
 ) -> None:
     """Run one case and write its netCDF; exit 0 if the run's status is ok, 1 otherwise."""
     case = load_case(case_file, set_ or [])
@@ -35,21 +38,27 @@ def run(
         case = case.model_copy(update={"run": case.run.model_copy(update={"threads": threads})})
     out_path = output if output is not None else default_output(case)
     _prepare_output(out_path)
+    _announce_checkpoint(case, out_path, resume)
 
     from mudflow_cli.runner import run_case  # heavy (Numba): only when a run is asked for
 
     if quiet:
-        ds = run_case(case, out_path, case.run.threads, None)
+        ds = run_case(case, out_path, case.run.threads, None, resume=resume)
     else:
         from mudflow_cli.progress import RunProgress
 
         with RunProgress(case.run.end_time) as progress:
-            ds = run_case(case, out_path, case.run.threads, progress)
+            ds = run_case(case, out_path, case.run.threads, progress, resume=resume)
 
     print_run_summary(ds, out_path, Console(file=sys.stdout))
     if ds.attrs.get("status") != "ok":
-        # Ctrl-C: the partial result is written; the conventional 130 tells the shell why
+        # Ctrl-C: the partial result (and a checkpoint) is written; 130 tells the shell why
         interrupted = str(ds.attrs.get("status_reason", "")).startswith("interrupted")
+        if interrupted and case.run.checkpoint_interval > 0:
+            from mudflow_cli.io.checkpoint import checkpoint_path
+
+            Console(stderr=True, markup=False, highlight=False, soft_wrap=True).print(
+                f"checkpoint: {checkpoint_path(out_path)} (mudsph run ... --resume continues it)")
         raise typer.Exit(130 if interrupted else 1)
 
 
@@ -61,6 +70,25 @@ def default_output(case: CaseConfig) -> Path:
 def _prepare_output(path: Path) -> None:
     """Fail before the run, not after it, if the output cannot be written."""
     check_writable(path)
+
+
+def _announce_checkpoint(case: CaseConfig, out_path: Path, resume: bool) -> None:
+    """--resume: check the checkpoint now (another case or version: UserError, exit 2) and say
+    where the run continues from; without --resume, say that an existing one will be replaced."""
+    from mudflow_cli.config.case import case_sha256
+    from mudflow_cli.io.checkpoint import check_checkpoint, checkpoint_path
+
+    path = checkpoint_path(out_path)
+    err = Console(stderr=True, markup=False, highlight=False, soft_wrap=True)
+    if resume and path.is_file():
+        head = check_checkpoint(path, case_sha256(case))
+        err.print(f"resuming from {path}: t = {float(head['simulated_time_s']):.6g} s, "
+                  f"{int(head['steps'])} steps, {float(head['wall_time_s']):.1f} s of wall time")
+    elif resume:
+        err.print(f"no checkpoint at {path}: starting at t = 0")
+    elif path.is_file():
+        err.print(f"note: {path} holds a checkpoint of an interrupted run; starting at t = 0 "
+                  "(mudsph run --resume continues it)")
 
 
 def print_run_summary(ds, out_path: Path, console: Console) -> None:

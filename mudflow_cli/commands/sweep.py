@@ -11,17 +11,17 @@ import shlex
 import signal
 import threading
 import time
-from datetime import timedelta
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from mudflow_cli.errors import UserError
+from mudflow_cli.eta import run_weight
 from mudflow_cli.io.atomic import check_writable
+from mudflow_cli.progress import SweepProgress
 
 BACKENDS = ("loky", "dask")
 
@@ -68,14 +68,19 @@ def sweep(
 
     check_writable(out)                 # a bad -o is found now, not after every run has finished
     todo = camp.pending_runs(cfg, rdir)
+    resumed = sum(camp.run_state(rdir, r) == "resume" for r in todo)
     err.print(f"{cfg.name}: {len(cfg.runs)} runs, {len(cfg.runs) - len(todo)} already done, "
-              f"{len(todo)} to run ({backend}) in {rdir}")
+              f"{len(todo)} to run ({backend})" + (f", {resumed} from a checkpoint" if resumed else "")
+              + f" in {rdir}")
     t0 = time.perf_counter()
+    n_workers = workers or cfg.spec.campaign.workers
+    tracked = [(r.run_id, run_weight(r.case.numerics.dp), camp.run_dir(rdir, r) / camp.PROGRESS_NAME)
+               for r in todo]
     try:
-        with _SweepProgress(err, cfg.name, len(todo)) as progress, _term_as_interrupt():
-            for outcome in camp.run_many(todo, rdir, workers=workers or cfg.spec.campaign.workers,
+        with SweepProgress(err, cfg.name, tracked, n_workers) as progress, _term_as_interrupt():
+            for outcome in camp.run_many(todo, rdir, workers=n_workers,
                                          backend=backend, scheduler=scheduler):
-                progress.advance(outcome.status == "ok")
+                progress.finished(outcome.run_id, outcome.status == "ok", outcome.wall_time_s)
                 if outcome.status != "ok":
                     err.print(f"{outcome.run_id}: {outcome.status}: {outcome.reason}", style="yellow")
     except KeyboardInterrupt:
@@ -140,44 +145,3 @@ def _print_plan(cfg, rdir: Path) -> None:
                  *(show_value(run.params[k]) for k in cfg.coordinate_names)]
         table.add_row(*cells, *([overrides[run.variant]] if overrides else []))
     Console(width=200, markup=False, highlight=False).print(table)
-
-
-class _SweepProgress:
-    """Runs done / failed / remaining and an ETA on stderr: a rich bar on a terminal, else
-    (logs, CI) one plain line per finished run."""
-
-    def __init__(self, console: Console, name: str, total: int):
-        self.console, self.name, self.total = console, name, total
-        self.done = self.failed = 0
-        self.t0 = time.perf_counter()
-        self.bar = None
-        if console.is_terminal and not console.quiet and total:
-            self.bar = Progress(
-                TextColumn("{task.description}"), BarColumn(),
-                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(),
-                TextColumn("ETA"), TimeRemainingColumn(), console=console)
-            self.task = self.bar.add_task(name, total=total, counts=self.counts())
-
-    def counts(self) -> str:
-        remaining = self.total - self.done - self.failed
-        return f"{self.done} done, {self.failed} failed, {remaining} remaining"
-
-    def __enter__(self):
-        if self.bar is not None:
-            self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
-
-    def advance(self, ok: bool) -> None:
-        self.done += ok
-        self.failed += not ok
-        if self.bar is not None:
-            self.bar.update(self.task, advance=1, counts=self.counts())
-            return
-        finished = self.done + self.failed
-        eta = (time.perf_counter() - self.t0) / finished * (self.total - finished)
-        self.console.print(f"{self.name}: {self.counts()}, ETA {timedelta(seconds=round(eta))}",
-                           highlight=False)

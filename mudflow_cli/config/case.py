@@ -183,11 +183,19 @@ class NumericsSection(TomlModel):
 
 
 class RunSection(TomlModel):
-    """``[run]``: when to stop and how many threads."""
+    """``[run]``: when to stop, how many threads, how often to checkpoint."""
 
     end_time: float = Field(8.0, gt=0, description="s, upper bound of simulated time")
     stop_after_last_arrival: float = Field(0.5, ge=0, description="s after the last gauge is reached")
     threads: int = Field(0, ge=0, description="Numba threads; 0 = all cores")
+    checkpoint_interval: float = Field(
+        300.0, ge=0, description="s of wall time between checkpoints (resume: mudsph run --resume); 0 = none")
+
+
+# keys that say how a run is executed, not what it computes: left out of the case hash
+# (run.threads is reset to its default, run.checkpoint_interval dropped, so that the hashes
+# of cases written before the key existed did not change)
+_HASH_EXCLUDED_RUN_KEYS = ("checkpoint_interval",)
 
 
 class OutputSection(TomlModel):
@@ -300,8 +308,12 @@ def case_to_toml(case: CaseConfig) -> str:
     nested tables (``artificial_viscosity``, ``arrival_time``) inline. Values are written by
     tomli_w, so floats round-trip exactly.
     """
+    return _dump_to_toml(case.model_dump(mode="python", exclude_none=True))
+
+
+def _dump_to_toml(dump: Mapping[str, Any]) -> str:
     chunks = []
-    for section, value in case.model_dump(mode="python", exclude_none=True).items():
+    for section, value in dump.items():
         if isinstance(value, list):
             chunks.extend(f"[[{section}]]\n{_toml_body(item)}" for item in value)
         else:
@@ -326,8 +338,15 @@ def _toml_pair(key: str, value: Any) -> str:
 
 
 def case_sha256(case: CaseConfig) -> str:
-    """sha256 (hex) of case_to_toml with ``run.threads`` reset to its default: the identity of
-    a run's results (threads do not change them)."""
+    """sha256 (hex) of case_to_toml with ``run.threads`` reset to its default and without
+    ``run.checkpoint_interval``: the identity of a run's results (neither changes them, bit for
+    bit)."""
     default_threads = RunSection.model_fields["threads"].default
     canonical = case.model_copy(update={"run": case.run.model_copy(update={"threads": default_threads})})
-    return hashlib.sha256(case_to_toml(canonical).encode("utf-8")).hexdigest()
+    return hashlib.sha256(_hash_toml(canonical).encode("utf-8")).hexdigest()
+
+
+def _hash_toml(case: CaseConfig) -> str:
+    """case_to_toml without the execution-only keys of ``[run]`` (_HASH_EXCLUDED_RUN_KEYS)."""
+    return _dump_to_toml(case.model_dump(mode="python", exclude_none=True,
+                                         exclude={"run": set(_HASH_EXCLUDED_RUN_KEYS)}))

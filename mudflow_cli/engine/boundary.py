@@ -55,6 +55,16 @@ def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
     """Velocity a wall particle shows fluid particle f in viscous terms (eq. 10)."""
     if mode == WALL_ZERO:
         return 0.0, 0.0
+    theta = wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf)
+    return -theta * uf, -theta * vf
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf):
+    """theta' of w_b = -theta' w_f (eq. 10 and its variants), for the rules other than "adami";
+    0 for "zero"."""
+    if mode == WALL_ZERO:
+        return 0.0
     d_w = off - (nx * xw + ny * yw)
     d_f = nx * xf + ny * yf - off
     if d_f > 0.0:
@@ -65,7 +75,7 @@ def wall_velocity(mode, theta_max, nx, ny, off, xw, yw, xf, yf, uf, vf):
         theta = theta_max
     if mode == WALL_MORRIS1997:
         theta -= 1.0
-    return -theta * uf, -theta * vf
+    return theta
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)

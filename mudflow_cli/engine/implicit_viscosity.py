@@ -34,31 +34,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mudflow_cli.engine.boundary import WALL_ADAMI, WALL_MORRIS1997, WALL_ZERO
+from mudflow_cli.engine.boundary import WALL_ADAMI
 from mudflow_cli.engine.cells import WALL, min_image
 from mudflow_cli.engine.flags import FASTMATH
 from mudflow_cli.engine.kernel import kernel_w
 from mudflow_cli.engine.momentum import CLEARY, MORRIS, STRESS, harmonic_pair
 
 MORRIS_BOUNDARY = 0          # rates.BOUNDARY_MORRIS (not imported: rates imports nothing here)
-
-
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf):
-    """theta' of w_b = -theta' w_f (eq. 10 and its variants; boundary.wall_velocity)."""
-    if mode == WALL_ZERO:
-        return 0.0
-    d_w = off - (nx * xw + ny * yw)
-    d_f = nx * xf + ny * yf - off
-    if d_f > 0.0:
-        theta = 1.0 + d_w / d_f
-        if theta > theta_max:
-            theta = theta_max
-    else:
-        theta = theta_max
-    if mode == WALL_MORRIS1997:
-        theta -= 1.0
-    return theta
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -329,6 +311,114 @@ def combine(idx, a, ax, ay, b, bx, by, ox, oy):
         oy[i] = a * ay[i] + b * by[i]
 
 
+CHUNK = 512          # particles per partial sum of the fused CG kernels (fixed: same bits
+                     # on any thread count)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _chunks(n):
+    return (n + CHUNK - 1) // CHUNK
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def cg_start(idx, m, dt, wx, wy, awx, awy, bx, by, pxx, pxy, pyy, rx, ry, zx, zy, px, py):
+    """r = b - (w - dt A w), z = P^-1 r, p = z; returns (r.r, r.z) in the mass inner product,
+    summed over fixed chunks in a fixed order."""
+    nc = _chunks(idx.size)
+    prr = np.zeros(nc)
+    prz = np.zeros(nc)
+    for c in prange(nc):
+        srr = 0.0
+        srz = 0.0
+        for t in range(c * CHUNK, min((c + 1) * CHUNK, idx.size)):
+            i = idx[t]
+            rxi = bx[i] - (wx[i] - dt * awx[i])
+            ryi = by[i] - (wy[i] - dt * awy[i])
+            a = 1.0 + dt * pxx[i]
+            b = dt * pxy[i]
+            d = 1.0 + dt * pyy[i]
+            det = a * d - b * b
+            zxi = (d * rxi - b * ryi) / det
+            zyi = (a * ryi - b * rxi) / det
+            rx[i] = rxi
+            ry[i] = ryi
+            zx[i] = zxi
+            zy[i] = zyi
+            px[i] = zxi
+            py[i] = zyi
+            srr += m[i] * (rxi * rxi + ryi * ryi)
+            srz += m[i] * (rxi * zxi + ryi * zyi)
+        prr[c] = srr
+        prz[c] = srz
+    rr = 0.0
+    rz = 0.0
+    for c in range(nc):
+        rr += prr[c]
+        rz += prz[c]
+    return rr, rz
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def cg_op_dot(idx, m, dt, px, py, apx, apy, qx, qy):
+    """q = p - dt A p; returns p.q (mass inner product, fixed chunks)."""
+    nc = _chunks(idx.size)
+    part = np.zeros(nc)
+    for c in prange(nc):
+        s = 0.0
+        for t in range(c * CHUNK, min((c + 1) * CHUNK, idx.size)):
+            i = idx[t]
+            qxi = px[i] - dt * apx[i]
+            qyi = py[i] - dt * apy[i]
+            qx[i] = qxi
+            qy[i] = qyi
+            s += m[i] * (px[i] * qxi + py[i] * qyi)
+        part[c] = s
+    tot = 0.0
+    for c in range(nc):
+        tot += part[c]
+    return tot
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def cg_update(idx, m, dt, alpha, px, py, apx, apy, qx, qy, wx, wy, awx, awy, rx, ry,
+              pxx, pxy, pyy, zx, zy):
+    """w += alpha p, A w += alpha A p, r -= alpha q, z = P^-1 r; returns (r.r, r.z)."""
+    nc = _chunks(idx.size)
+    prr = np.zeros(nc)
+    prz = np.zeros(nc)
+    for c in prange(nc):
+        srr = 0.0
+        srz = 0.0
+        for t in range(c * CHUNK, min((c + 1) * CHUNK, idx.size)):
+            i = idx[t]
+            wx[i] += alpha * px[i]
+            wy[i] += alpha * py[i]
+            awx[i] += alpha * apx[i]
+            awy[i] += alpha * apy[i]
+            rxi = rx[i] - alpha * qx[i]
+            ryi = ry[i] - alpha * qy[i]
+            rx[i] = rxi
+            ry[i] = ryi
+            a = 1.0 + dt * pxx[i]
+            b = dt * pxy[i]
+            d = 1.0 + dt * pyy[i]
+            det = a * d - b * b
+            zxi = (d * rxi - b * ryi) / det
+            zyi = (a * ryi - b * rxi) / det
+            zx[i] = zxi
+            zy[i] = zyi
+            srr += m[i] * (rxi * rxi + ryi * ryi)
+            srz += m[i] * (rxi * zxi + ryi * zyi)
+        prr[c] = srr
+        prz[c] = srz
+    rr = 0.0
+    rz = 0.0
+    for c in range(nc):
+        rr += prr[c]
+        rz += prz[c]
+    return rr, rz
+
+
 class ViscousSolver:
     """Solves (I1) for one step: `solve(engine, dt, bx, by)` -> (converged, iterations, residual),
     leaving A(w) in engine.avx, engine.avy. Holds work arrays only; all state is the engine's."""
@@ -397,7 +487,7 @@ class ViscousSolver:
         wx, wy = self.wx, self.wy
         combine(idx, 1.0, guess_x, guess_y, 0.0, guess_x, guess_y, wx, wy)
         self.prepare(e, x, y, wx, wy)
-        bnorm = math.sqrt(mdot(idx, m, bx, by, bx, by))
+        bnorm = math.sqrt(mdot(idx, m, bx, by, bx, by))      # serial: once per step
         if bnorm == 0.0:
             ok, it, res = True, 0, 0.0
             combine(idx, 0.0, bx, by, 0.0, bx, by, self.awx, self.awy)
@@ -409,31 +499,27 @@ class ViscousSolver:
         return ok, it, res
 
     def _cg(self, e, idx, m, dt, bx, by, bnorm):
+        """Preconditioned conjugate gradients, mass inner product (three fused vector kernels
+        and one operator application per iteration)."""
         wx, wy, rx, ry, zx, zy = self.wx, self.wy, self.rx, self.ry, self.zx, self.zy
         px, py, qx, qy, apx, apy = self.px, self.py, self.qx, self.qy, self.apx, self.apy
         awx, awy = self.awx, self.awy
-        residual_op(idx, dt, wx, wy, awx, awy, bx, by, rx, ry)
-        res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+        rr, rz = cg_start(idx, m, dt, wx, wy, awx, awy, bx, by, self.pxx, self.pxy, self.pyy,
+                          rx, ry, zx, zy, px, py)
+        res = math.sqrt(max(rr, 0.0)) / bnorm
         if res <= self.tol:
             return True, 0, res
-        precondition(idx, dt, self.pxx, self.pxy, self.pyy, rx, ry, zx, zy)
-        combine(idx, 1.0, zx, zy, 0.0, zx, zy, px, py)
-        rz = mdot(idx, m, rx, ry, zx, zy)
         for it in range(1, self.max_it + 1):
             self.apply(e, px, py, apx, apy)
-            op_from(idx, dt, px, py, apx, apy, qx, qy)
-            pq = mdot(idx, m, px, py, qx, qy)
+            pq = cg_op_dot(idx, m, dt, px, py, apx, apy, qx, qy)
             if not pq > 0.0:
                 return False, it, res
             alpha = rz / pq
-            axpy2(idx, alpha, px, py, wx, wy)
-            axpy2(idx, alpha, apx, apy, awx, awy)
-            axpy2(idx, -alpha, qx, qy, rx, ry)
-            res = math.sqrt(mdot(idx, m, rx, ry, rx, ry)) / bnorm
+            rr, rz_new = cg_update(idx, m, dt, alpha, px, py, apx, apy, qx, qy, wx, wy, awx,
+                                   awy, rx, ry, self.pxx, self.pxy, self.pyy, zx, zy)
+            res = math.sqrt(max(rr, 0.0)) / bnorm
             if res <= self.tol:
                 return True, it, res
-            precondition(idx, dt, self.pxx, self.pxy, self.pyy, rx, ry, zx, zy)
-            rz_new = mdot(idx, m, rx, ry, zx, zy)
             xpby2(idx, rz_new / rz, zx, zy, px, py)
             rz = rz_new
         return False, self.max_it, res

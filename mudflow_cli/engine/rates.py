@@ -14,10 +14,11 @@ from numba import njit, prange
 
 from mudflow_cli.engine.flags import FASTMATH
 
-from mudflow_cli.engine.boundary import WALL_ADAMI, monaghan_kajtar_pair, wall_velocity
+from mudflow_cli.engine.boundary import (WALL_ADAMI, monaghan_kajtar_pair, wall_theta,
+                                         wall_velocity)
 from mudflow_cli.engine.cells import WALL, min_image
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
-from mudflow_cli.engine.implicit_viscosity import implicit_pair, wall_theta
+from mudflow_cli.engine.implicit_viscosity import implicit_pair
 from mudflow_cli.engine.kernel import kernel_f
 from mudflow_cli.engine.momentum import (CLEARY, MORRIS, STRESS, artificial_viscosity_pair,
                                          cleary_pair, morris_pair, pressure_pair, stress_pair)

@@ -380,6 +380,41 @@ class Engine:
             integrate.wrap_periodic(self.nf, self.kind, x, y, self.per_x, self.per_y,
                                     self.x0, self.lx, self.y0, self.ly)
 
+    # -- checkpoints --------------------------------------------------------------------------
+    _STATE_SCALARS = ("time", "steps", "rebuilds", "removed", "dt_prev", "viscous_iterations",
+                      "viscous_iterations_max", "_lists_valid", "status", "status_reason",
+                      "n_fluid_targets")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything the next steps depend on, as {name: array} (copies; scalars 0-d): every
+        ndarray attribute (particles, rates, neighbour lists, implicit warm start) and the
+        counters. Engine(particles, options).restore(e.state()) continues bit for bit."""
+        out = {name: value.copy() for name, value in vars(self).items()
+               if isinstance(value, np.ndarray)}
+        for name in self._STATE_SCALARS:
+            out[name] = np.asarray(getattr(self, name))
+        return out
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Put back a state() of an engine built from the same particles and options."""
+        missing = [name for name in self._STATE_SCALARS if name not in state]
+        arrays = {name for name, value in vars(self).items() if isinstance(value, np.ndarray)}
+        missing += sorted(arrays - set(state))
+        if missing:
+            raise ValueError(f"engine state: missing {', '.join(missing)}")
+        for name in ("x", "kind", "mass"):
+            if state[name].shape != getattr(self, name).shape:
+                raise ValueError(f"engine state: {name} has shape {state[name].shape}, "
+                                 f"expected {getattr(self, name).shape}")
+        for name in arrays:
+            current, saved = getattr(self, name), np.asarray(state[name])
+            if saved.shape == current.shape and saved.dtype == current.dtype:
+                current[...] = saved                       # keeps every alias of the array
+            else:                                          # neighbour lists: sizes vary
+                setattr(self, name, np.ascontiguousarray(saved).copy())
+        for name in self._STATE_SCALARS:
+            setattr(self, name, np.asarray(state[name]).item())
+
     # -- read-outs ----------------------------------------------------------------------------
     @property
     def live(self) -> np.ndarray:

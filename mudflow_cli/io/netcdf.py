@@ -91,6 +91,45 @@ def _snapshot_variables(snapshots: list[Snapshot]) -> dict:
     return out
 
 
+def _per_sample(values, times: np.ndarray, name: str) -> np.ndarray:
+    """A (ntime,) float array of a record (NaN when the record has none)."""
+    if values is None:
+        return np.full(times.shape, np.nan)
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    if values.shape != times.shape:
+        raise ValueError(f"RunRecord: {name} {values.shape}, expected {times.shape}")
+    return values
+
+
+FRONT_ATTRS = {
+    "front_position": {
+        "units": "m",
+        "long_name": "flow front position along the bed from the gate",
+        "comment": "furthest point of a fixed grid along the bed where the gauge depth is >= "
+                   "the arrival threshold (docs/gauges.md, Front); NaN: no such point",
+    },
+    "front_velocity": {
+        "units": "m/s",
+        "long_name": "flow front velocity along the bed",
+        "comment": "centred difference of front_position over the neighbouring samples, "
+                   "one-sided at the ends (docs/gauges.md, Front)",
+    },
+}
+
+
+def front_variables(front, front_v, spacing: float, threshold: float, dims=("elapsed_time",)) -> dict:
+    """front_position and front_velocity variables (CF attributes, docs/gauges.md)."""
+    out = {}
+    for name, data in (("front_position", front), ("front_velocity", front_v)):
+        attrs = dict(FRONT_ATTRS[name])
+        if np.isfinite(spacing):
+            attrs["grid_spacing_m"] = float(spacing)
+        if np.isfinite(threshold):
+            attrs["threshold_m"] = float(threshold)
+        out[name] = xr.Variable(dims, np.asarray(data, dtype=np.float64), attrs)
+    return out
+
+
 def build_run_dataset(
     record: RunRecord,
     case_toml: str,
@@ -118,6 +157,8 @@ def build_run_dataset(
         )
     if depths.shape != (times.shape[0], ngauge):
         raise ValueError(f"RunRecord: depths {depths.shape}, expected {(times.shape[0], ngauge)}")
+    front = _per_sample(record.front_position, times, "front_position")
+    front_v = _per_sample(record.front_velocity, times, "front_velocity")
 
     coords = {
         "gauge": xr.Variable(
@@ -147,6 +188,7 @@ def build_run_dataset(
         ),
     }
     data_vars["depth"].encoding.update(_COMPRESSION)
+    data_vars.update(front_variables(front, front_v, record.front_spacing, record.threshold))
 
     attrs = {
         "Conventions": CONVENTIONS,
