@@ -321,3 +321,68 @@ def deposit_depth(engine, xs, mirror_x=None):
         y = np.concatenate([y, y])
         vol = np.concatenate([vol, vol])
     return gauge_depths(x, y, vol, np.ones(x.size, bool), xs, engine.o.h, engine.o.dp)
+
+
+def slump_plastic_bound(d, tau_c, rho, g):
+    """Thickest arrested depth at distance d behind the front that plane-strain plasticity allows
+    on a horizontal bed: the horizontal force on a section of depth h is at least
+    rho g h^2 / 2 - 2 tau_c h (the horizontal normal stress may fall 2 tau_c below the vertical
+    one), and the bed can hold at most tau_c d of it, so
+    h <= 2 l + sqrt(4 l^2 + 2 l d),  l = tau_c / (rho g).
+    At d = 0 this is 4 l, the critical height of a vertical cut; for d >> l it tends to the
+    long-wave profile sqrt(2 l d) (`slump_profile`) plus 2 l."""
+    ell = tau_c / (rho * g)
+    return 2.0 * ell + np.sqrt(4.0 * ell * ell + 2.0 * ell * np.maximum(d, 0.0))
+
+
+def slump_plastic_bound_runout(area, tau_c, rho, g):
+    """Front position of a deposit of area `area` against the back wall whose depth is
+    `slump_plastic_bound` (the shortest runout plasticity allows): solves
+    area = 2 l x + ((4 l^2 + 2 l x)^(3/2) - 8 l^3) / (3 l) by bisection."""
+    ell = tau_c / (rho * g)
+
+    def a(x):
+        return 2.0 * ell * x + ((4.0 * ell * ell + 2.0 * ell * x) ** 1.5 - 8.0 * ell ** 3) / (3.0 * ell)
+    lo, hi = 0.0, slump_runout(area, tau_c, rho, g)
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if a(mid) < area else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def coussot_plastic_bound(d, tau_c, rho, g, theta, steps=20000):
+    """The plastic bound of `slump_plastic_bound` on a slope theta: along-bed force balance of
+    the deposit between the tip and a section at d, with the along-bed normal stress up to
+    2 tau_c below the bed-normal one,
+    rho g cos(theta) h^2 / 2 - 2 tau_c h + rho g sin(theta) int_0^d h = tau_c d,
+    i.e. dh/dd = (1 - h sin / l) / (h cos / l - 2) from h(0) = 4 l / cos(theta) (l = tau_c/(rho g));
+    h rises to h_stop = l / sin(theta). Integrated with RK4 on `steps` intervals up to max(d)."""
+    ell = tau_c / (rho * g)
+    sin, cos = math.sin(theta), math.cos(theta)
+    d = np.atleast_1d(np.asarray(d, dtype=np.float64))
+    dmax = float(max(d.max(), 0.0))
+
+    def f(h):
+        return (1.0 - h * sin / ell) / (h * cos / ell - 2.0)
+    grid = np.linspace(0.0, dmax, steps + 1)
+    hs = np.empty(steps + 1)
+    hs[0] = h = 4.0 * ell / cos
+    step = dmax / steps
+    for k in range(steps):
+        k1 = f(h)
+        k2 = f(h + 0.5 * step * k1)
+        k3 = f(h + 0.5 * step * k2)
+        k4 = f(h + step * k3)
+        h += step * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+        hs[k + 1] = h
+    return np.interp(np.maximum(d, 0.0), grid, hs)
+
+
+def coussot_plastic_bound_runout(area, tau_c, rho, g, theta):
+    """Distance from the back wall to the tip of a deposit of area `area` whose depth is
+    `coussot_plastic_bound` (the shortest runout plasticity allows on the slope)."""
+    ell = tau_c / (rho * g)
+    d = np.linspace(0.0, 2.0 * area / ell, 20001)
+    h = coussot_plastic_bound(d, tau_c, rho, g, theta)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (h[1:] + h[:-1]) * np.diff(d))])
+    return float(np.interp(area, cum, d))
