@@ -252,21 +252,23 @@ def papanastasiou_creep_surface_speed(h, h_stop, B):
     term dropped: tau_c (1 - exp(-B g)) = tau(s) = tau_c (h - s) / h_stop gives
     g(s) = -ln(1 - (h - s)/h_stop) / B, and u(h) = int_0^h g ds
     = (h_stop / B) [r + (1 - r) ln(1 - r)],  r = h / h_stop < 1.
-    For r -> 0 this is rho g sin(theta) h^2 / (2 B tau_c), the Newtonian film of viscosity B tau_c."""
+    For r -> 0 this is rho g sin(theta) h^2 / (2 B tau_c), the Newtonian film of viscosity
+    B tau_c."""
     r = h / h_stop
     return h_stop / B * (r + (1.0 - r) * math.log1p(-r))
 
 
 def slump_profile(d, tau_c, rho, g):
-    """Arrested depth on a horizontal bed at distance d behind the front: h = sqrt(2 tau_c d / (rho g))
-    (basal shear stress rho g h |dh/dx| = tau_c, shallow layer)."""
+    """Arrested depth on a horizontal bed at distance d behind the front,
+    h = sqrt(2 tau_c d / (rho g)) (basal shear stress rho g h |dh/dx| = tau_c, shallow layer)."""
     return np.sqrt(2.0 * tau_c * np.maximum(d, 0.0) / (rho * g))
 
 
 def slump_runout(area, tau_c, rho, g):
     """Front position of a slump of area `area` (per unit width) arrested against a back wall (or
     one half of a symmetric heap): area = int_0^xf sqrt(2 tau_c d / (rho g)) dd
-    = (2/3) sqrt(2 tau_c / (rho g)) xf^(3/2), so xf = (3 area / (2 sqrt(2 tau_c / (rho g))))^(2/3)."""
+    = (2/3) sqrt(2 tau_c / (rho g)) xf^(3/2),
+    so xf = (3 area / (2 sqrt(2 tau_c / (rho g))))^(2/3)."""
     return (1.5 * area / math.sqrt(2.0 * tau_c / (rho * g))) ** (2.0 / 3.0)
 
 
@@ -342,7 +344,8 @@ def slump_plastic_bound_runout(area, tau_c, rho, g):
     ell = tau_c / (rho * g)
 
     def a(x):
-        return 2.0 * ell * x + ((4.0 * ell * ell + 2.0 * ell * x) ** 1.5 - 8.0 * ell ** 3) / (3.0 * ell)
+        return 2.0 * ell * x + ((4.0 * ell * ell + 2.0 * ell * x) ** 1.5
+                                - 8.0 * ell ** 3) / (3.0 * ell)
     lo, hi = 0.0, slump_runout(area, tau_c, rho, g)
     for _ in range(100):
         mid = 0.5 * (lo + hi)

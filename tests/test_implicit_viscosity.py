@@ -196,3 +196,53 @@ def test_flume_arrival_times_implicit_within_one_percent_of_explicit(tmp_path, v
     assert np.all(np.isfinite(explicit.arrival_time))
     assert np.all(np.abs(implicit.arrival_time / explicit.arrival_time - 1) <= 0.01)
     assert implicit.steps * 2 < explicit.steps
+
+
+def _mk_channel(seed=5, n=12, dp=0.01, length=16):
+    """The sheared channel with Monaghan–Kajtar boundary particles (one line per wall, spacing
+    dp/2) instead of Morris wall layers."""
+    rng = np.random.default_rng(seed)
+    L = n * dp
+    from sph_cases import lattice
+    xf, yf = lattice(length, n, dp)
+    nf = xf.size
+    xf = (xf + rng.uniform(-0.15, 0.15, nf) * dp) % (length * dp)
+    yf = yf + rng.uniform(-0.15, 0.15, nf) * dp
+    xb = (np.arange(2 * length) + 0.5) * dp / 2
+    x = np.concatenate([xf, xb, xb])
+    y = np.concatenate([yf, np.zeros(xb.size), np.full(xb.size, L)])
+    m = x.size
+    u = np.zeros(m)
+    v = np.zeros(m)
+    u[:nf] = 0.3 * np.sin(math.pi * yf / L) + rng.normal(0, 0.05, nf)
+    v[:nf] = rng.normal(0, 0.05, nf)
+    rho = np.full(m, 1000.0)
+    rho[:nf] *= 1 + rng.uniform(-0.005, 0.005, nf)
+    parts = ParticleArrays(x=x, y=y, u=u, v=v, rho=rho, mass=np.full(m, 1000.0 * dp * dp),
+                           n_fluid=nf, wall_nx=np.zeros(m), wall_ny=np.zeros(m),
+                           wall_off=np.zeros(m))
+    opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=1000.0, sound_speed=3.0, gravity=(0.5, -9.81),
+                         consistency=0.8, flow_index=0.5, yield_stress=3.0, regularization=10.0,
+                         viscosity_cap=30.0, rusanov_coefficient=0.0, boundary="monaghan",
+                         mk_strength=0.5 * 9.81 * 0.1, periodic_x=(0.0, length * dp))
+    return parts, opts
+
+
+@pytest.mark.parametrize("momentum", ["morris", "cleary", "stress"])
+def test_operator_equals_the_explicit_viscous_term_with_monaghan_kajtar_walls(momentum):
+    """Model-0's boundary: the fluid's friction against boundary particles at rest (eq. 6 form
+    whatever the momentum form), absent from the velocity gradient, as in the explicit pass."""
+    parts, opts = _mk_channel()
+    explicit = Engine(parts, dataclasses.replace(opts, momentum=momentum,
+                                                 viscous_scheme="explicit"))
+    implicit = Engine(parts, dataclasses.replace(opts, momentum=momentum,
+                                                 viscous_scheme="implicit"))
+    solver = implicit.viscous_solver
+    solver.prepare(implicit, implicit.x, implicit.y, implicit.u, implicit.v)
+    nf = implicit.nf
+    visc_x = explicit.ax[:nf] - implicit.ax[:nf]
+    visc_y = explicit.ay[:nf] - implicit.ay[:nf]
+    scale = np.max(np.hypot(visc_x, visc_y))
+    assert scale > 0.1
+    assert np.max(np.abs(solver.awx[:nf] - visc_x)) < 1e-10 * scale
+    assert np.max(np.abs(solver.awy[:nf] - visc_y)) < 1e-10 * scale

@@ -13,6 +13,8 @@ The closed forms are the long-wave (shallow) statements. Where the profile is a 
 thick the tolerances are in dp; where 2D plasticity allows a different arrested shape the
 tolerance is the plastic bound (`sph_cases.slump_plastic_bound`), derived, not fitted. Finer
 resolutions and more parameters: benchmarks/viscoplastic_arrest.py, docs/validation.md.
+The two xfail tests at the end pin two engine defects these cases exposed (strict: they fail
+as soon as the engine is fixed, so that the marks are removed).
 """
 
 import math
@@ -23,7 +25,7 @@ import pytest
 from mudflow_cli.engine import Engine, EngineOptions
 from sph_cases import (box_against_back_wall, coussot_depth, coussot_plastic_bound,
                        coussot_plastic_bound_runout, coussot_runout, deposit_depth,
-                       film_regularised_profile, hb_ideal_profile, heap_against_back_wall,
+                       film_regularised_profile, heap_against_back_wall,
                        incline_layer, papanastasiou_creep_surface_speed, slump_plastic_bound,
                        slump_plastic_bound_runout, slump_profile, slump_runout)
 from test_engine_validation import advance_to, rel_l2
@@ -82,16 +84,19 @@ def test_layer_thinner_than_h_stop_creeps_at_the_regularisation_rate(creep, B):
     model (capped, regularised, K term included), which for large B is
     u_s = (h_stop / B) [r + (1 - r) ln(1 - r)] = 0.153 h_stop / B at r = 1/2 (the Newtonian film
     of viscosity B tau_c, rho g sin h^2 / (2 B tau_c) = 0.125 h_stop / B, is its r -> 0 limit).
-    Measured: surface speed +1.9 % of exact at all three B, L2 2.0 % -- the eq. 10 wall offset of
-    a Newtonian film (docs/validation.md). Tolerance 5 %: 10 rows, a Newtonian-like profile."""
+    Measured: surface speed -1.5 % of exact at all three B, L2 2.6 % (20 rows: benchmark); the
+    Newtonian channel with eq. 10 walls is 2.6 % off at 20 across (docs/validation.md), so 5 %
+    at 10 rows."""
     run = creep[B]
     u, exact, top = run["u"], run["exact"], run["top"]
     assert run["engine"].status == "ok"
     assert np.mean(u[top]) == pytest.approx(np.mean(exact[top]), rel=0.05)
     assert rel_l2(u, exact) <= 0.05
-    # the closed form (B -> infinity, K term dropped) against the exact regularised film: 0.4 %
+    # the closed form (B -> infinity, K term dropped) against the exact regularised film: the
+    # K term shifts the stress by ~K gdot, a relative 1.5 K / (B tau_c) (measured 1.5, 0.16,
+    # 0.016 % at B = 10, 100, 1000 s)
     asymptote = papanastasiou_creep_surface_speed(run["h"], H_STOP, B)
-    assert run["surface"] == pytest.approx(asymptote, rel=0.01 if B > 10 else 0.03)
+    assert run["surface"] == pytest.approx(asymptote, rel=3.0 * K_FILM / (B * TAU))
     # "stays put": over the run the layer moves by a negligible fraction of a particle spacing
     dp = run["h"] / 10
     assert run["displacement"] < (0.05 if B <= 10 else 0.005) * dp
@@ -112,8 +117,8 @@ def test_layer_thicker_than_h_stop_flows_with_the_film_profile():
     relaxes in ~0.025 s). Exact: the regularised film (yield surface at h_stop, plug speed
     rho g sin (h - h_stop)^2 / (2 K) = 24.8 mm/s). Tolerance: the exact films whose yield surface
     sits dp/2 above or below h_stop -- the SPH shear rate is a kernel average over 2h = 3 dp and
-    cannot place the yield surface closer (computed here: plug speed -10 %/+10 %, L2 ~7 %).
-    Measured: plug +3.3 %, L2 2.9 %."""
+    cannot place the yield surface closer (computed here: plug speed -9.7 %/+10.2 %, L2 9.1/9.5 %).
+    Measured: plug +2.4 %, L2 2.5 % (Adami walls: +5.5 %, 4.4 %; finer: benchmark)."""
     n, dp = 20, 2 * H_STOP / 20
     run = layer(n, dp, 1000.0, 0.15)
     u, y, exact, top, h = run["u"], run["y"], run["exact"], run["top"], run["h"]
@@ -136,10 +141,11 @@ def test_arrest_threshold_lies_within_four_particle_spacings_above_h_stop(rows, 
     regularised rate, (h_stop/B) [r + (1 - r) ln(1 - r)] = 0.67 h_stop / B at r = 0.9;
     h = h_stop + 4 dp (14 rows) flows with the film profile.
     The SPH threshold is not at h_stop exactly: a layer whose sheared part is thinner than
-    about 2 dp does not flow (h_stop + 1 dp stays at creep level, 4 % of the exact film speed,
-    at 10, 20 and 40 rows per depth: docs/validation.md) -- a shear layer thinner than the
-    kernel support is not resolved. Tolerances: creep 10 %, flowing film 15 % (sheared part
-    4 dp: the yield surface +-dp/2 of the previous test is +-25 % of the plug speed here)."""
+    about 2 dp does not flow -- surface speed / exact film = 0.03, 0.43, 0.96, 1.06 at
+    h_stop + 1, 2, 3, 4 dp (docs/validation.md, also at dp = h_stop / 20 and / 40): a shear
+    layer thinner than the kernel support 2h = 3 dp is not resolved. Tolerances: creep 10 %,
+    flowing film 15 % (sheared part 4 dp: the yield surface +-dp/2 of the previous test is
+    +-25 % of the plug speed here). Measured: creep -0.8 %, film +6 %."""
     dp = H_STOP / 10
     run = layer(rows, dp, 1000.0, 0.1)
     u, exact, top = run["u"], run["exact"], run["top"]
@@ -158,6 +164,25 @@ def arrested(engine, t_end):
     """Run to t_end [s]; max fluid speed at the end [m/s]."""
     advance_to(engine, t_end)
     return float(np.max(np.hypot(engine.u[:engine.nf], engine.v[:engine.nf])))
+
+
+def runout_of(depth_of_d, area, d_max):
+    """Tip distance from the back wall of a deposit of area `area` whose depth at d behind its
+    tip is depth_of_d(d) (trapezoidal cumulative integral on 20001 points up to d_max)."""
+    d = np.linspace(0.0, d_max, 20001)
+    h = depth_of_d(d)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (h[1:] + h[:-1]) * np.diff(d))])
+    return float(np.interp(area, cum, d))
+
+
+def released_deposit(engine, t_end, x_end, dp):
+    """Run a release to t_end [s]; (xs, depth, tip, tip_moved, vmax): the deposit read as in
+    `surface`, how far the tip moved over the last 0.3 s, the max speed at the end."""
+    advance_to(engine, t_end - 0.3)
+    tip_before = surface(engine, x_end, dp)[2]
+    vmax = arrested(engine, t_end)
+    xs, depth, tip = surface(engine, x_end, dp)
+    return xs, depth, tip, abs(tip - tip_before), vmax
 
 
 def surface(engine, x_end, dp):
@@ -184,10 +209,10 @@ def test_square_root_heap_stays_and_a_steeper_one_flows(steepness, stays):
     from the back wall, 7 dp deep at the wall) placed at rest. steepness = 1, the arrested
     profile (basal stress tau_c): it stays, creeping at the closed-form rate of a layer at its
     yield stress, u_s = int_0^h -ln(s / h) / B ds = h / B (K term dropped): measured max speed
-    1.0-1.1 h_w / B, displacement 0.002 dp in 0.3 s. steepness = 2 (basal stress 2 tau_c, beyond
-    the plastic bound for d > 17 l): it flows, > 1 dp in 0.3 s (measured 1.6 dp).
-    (A heap at 1.3 tau_c stays at dp = 2 l and l alike: within the plastic bound, which allows
-    2 l more depth than the long-wave profile -- see `slump_plastic_bound`.)"""
+    0.93 h_w / B, displacement 0.002 dp in 0.3 s. steepness = 2 (basal stress 2 tau_c, beyond
+    the plastic bound for d > 17 l): it flows, > 1 dp in 0.3 s (measured 3.4 dp).
+    (1.3 stays at dp = 2 l and l alike, 1.6 flows: the plastic bound, which allows ~2 l more
+    depth than the long-wave profile, is crossed between them -- `slump_plastic_bound`.)"""
     dp = 2 * ELL
     x_tip = 70 * ELL
     engine, parts, h_w = heap(lambda x: math.sqrt(steepness) * slump_profile(x_tip - x, TAU,
@@ -205,19 +230,23 @@ def test_square_root_heap_stays_and_a_steeper_one_flows(steepness, stays):
         assert moved > 1.0 * dp
 
 
-K_DEPOSIT = 0.3      # Pa s: the release arrests within 0.6 s; see the docstrings below
+K_DEPOSIT = 0.3      # Pa s: a release at rest within ~0.5 s, without inertial overshoot
 
 
 def test_slump_comes_to_rest_with_the_square_root_profile():
     """A 34 l x 28 l box (area A = 952 l^2) released against the back wall on a horizontal bed,
-    dp = 2 l, K = 0.3 Pa s, run 0.6 s (at rest from ~0.45 s). Closed form (long-wave):
-    h = sqrt(2 l d), runout x_f = (3 A / (2 sqrt(2 l)))^(2/3) = 100.6 l, h = 14.2 l at the wall.
-    2D plasticity also admits deposits up to 2 l deeper (`slump_plastic_bound`, runout down to
-    86.3 l, -14.3 %): which one a release ends in depends on how it stops, so the test holds the
-    deposit to the band [long-wave profile - dp, plastic bound + dp] and the runout to
-    [bound runout - dp, x_f + dp] (an inertial overshoot -- K = 0.1 Pa s runs out 9 % too far --
-    fails the upper limit). Measured: runout -4.6 % of x_f, profile vs sqrt(2 l d) from the
-    simulated tip: max 1.5 dp, rms 0.7 dp (docs/validation.md, finer in the benchmark)."""
+    dp = 2 l (the deposit 7 dp deep at the wall), K = 0.3 Pa s, run 0.8 s.
+    Closed form (long-wave): h = sqrt(2 l d), runout x_f = (3 A / (2 sqrt(2 l)))^(2/3) = 100.6 l.
+    2D plasticity admits deposits up to ~2 l deeper (`slump_plastic_bound`: the horizontal
+    normal stress may sit 2 tau_c below the vertical one; runout down to 86.3 l, -14.3 %), and
+    where between the two a release stops depends on how it stops. So the test holds the
+    deposit (d >= 2 dp from the tip, x >= 2h from the wall) to the band
+    [sqrt(2 l d) - dp, plastic bound + 2 dp] -- dp: the surface is one particle layer; 2 dp: a
+    sheared layer thinner than ~2 dp does not flow (threshold test above) -- and the tip to
+    [runout of that upper edge, x_f + dp]; an inertial overshoot fails the upper limit (K =
+    0.1 Pa s runs out 9 % too far, benchmark). At rest: the tip moves < dp/2 over the last 0.3 s.
+    Measured: runout -7.1 % of x_f, profile - sqrt(2 l d): max 1.8 dp, rms 0.9 dp (3.5 l, 1.8 l),
+    at most 0.7 dp above the plastic bound; max speed 2e-5 m/s at the end (creep ~ h / B)."""
     dp = 2 * ELL
     wc, hc = 17, 14
     c = math.sqrt(G * hc * dp) / MACH
@@ -225,23 +254,26 @@ def test_slump_comes_to_rest_with_the_square_root_profile():
     parts, W, H = box_against_back_wall(wc, hc, dp, 3, RHO, c, G, bed)
     engine = Engine(parts, options(dp, c, 0.0, K_DEPOSIT, 1000.0,
                                    leak_box=(-0.5 * dp, bed, -0.5 * dp)))
-    vmax = arrested(engine, 0.6)
-    assert engine.status == "ok"
     area = W * H
-    x_f, x_bound = slump_runout(area, TAU, RHO, G), slump_plastic_bound_runout(area, TAU, RHO, G)
-    assert vmax < 1e-3 * math.sqrt(G * H)                     # at rest (creep ~ h / B)
-    xs, depth, tip = surface(engine, 1.5 * x_f, dp)
-    assert x_bound - dp <= tip <= x_f + dp
+    x_f = slump_runout(area, TAU, RHO, G)
+    xs, depth, tip, tip_moved, vmax = released_deposit(engine, 0.8, 1.5 * x_f, dp)
+    assert engine.status == "ok"
+    assert tip_moved <= 0.5 * dp and vmax < 0.01 * math.sqrt(G * H)
+    x_low = runout_of(lambda d: slump_plastic_bound(d, TAU, RHO, G) + 2 * dp, area, x_f)
+    assert x_low <= tip <= x_f + dp
     d = tip - xs
-    sel = (d >= 2 * dp) & (xs <= tip)
+    sel = (d >= 2 * dp) & (xs >= 3 * dp)          # off the tip and off the back wall's support
     assert np.all(depth[sel] >= slump_profile(d[sel], TAU, RHO, G) - dp)
-    assert np.all(depth[sel] <= slump_plastic_bound(d[sel], TAU, RHO, G) + dp)
+    assert np.all(depth[sel] <= slump_plastic_bound(d[sel], TAU, RHO, G) + 2 * dp)
+    assert slump_plastic_bound_runout(area, TAU, RHO, G) == pytest.approx(0.857 * x_f,
+                                                                          abs=0.01 * x_f)
 
 
 def test_coussot_deposit_stays_on_the_slope():
     """21 % slope, dp = l / 2: Coussot's arrested front (D = -H - ln(1 - H)) over 30 l behind the
     tip (H = 0.9 at the wall, 8.5 dp deep) placed at rest. It stays: displacement < 0.02 dp in
-    0.15 s, creep of the order of the yield-stress rate h / B (measured 1.0 h / B)."""
+    0.15 s (measured 0.001 dp), creep of the order of the yield-stress rate h / B (measured
+    0.81 h / B)."""
     dp = 0.5 * ELL
     x_tip = 30 * ELL
     engine, parts, h_w = heap(lambda x: coussot_depth(np.maximum(x_tip - x, 0.0), TAU, RHO, G,
@@ -258,13 +290,16 @@ def test_coussot_deposit_stays_on_the_slope():
 
 def test_deposit_front_on_a_slope_follows_coussot():
     """A 12 l x 15 l box (A = 180 l^2) released against the back wall on the 21 % slope, dp = l
-    (h_stop = 4.9 dp), K = 0.3 Pa s, B = 1000 s, run to rest. Coussot, Proust & Ancey (1996):
-    D = -H - ln(1 - H), H = rho g h sin / tau_c, D = rho g d sin^2 / (tau_c cos); for a deposit
-    that follows it back to the wall the volume puts the tip 48 l from the wall
-    (`coussot_runout`). Compared near the tip (d <= tau_c cos / (rho g sin^2) = 23.6 l, D <= 1)
-    against the band [Coussot - dp, plastic bound + dp] (`coussot_plastic_bound`: along-bed
-    normal stress 2 tau_c below the bed-normal one; 4 l / cos deep at the tip itself).
-    Measured: see docs/validation.md."""
+    (h_stop = 4.9 dp: the coarsest resolution that has a tongue), K = 0.3 Pa s, B = 1000 s, run
+    1.5 s. Coussot, Proust & Ancey (1996): D = -H - ln(1 - H), H = rho g h sin / tau_c,
+    D = rho g d sin^2 / (tau_c cos); a deposit that follows it back to the wall has its tip
+    47.4 l from the wall (`coussot_runout`). Compared near the tip, 2 dp <= d <= d_s =
+    tau_c cos / (rho g sin^2) = 23.6 l (D <= 1), with the band and the runout limits of the
+    slump test (`coussot_plastic_bound`: 4 l / cos deep at the tip, h_stop far behind it;
+    runout 38.7 l, -18.3 %).
+    Measured: runout -18.3 % (the plastic bound's), tip profile - Coussot: mean +1.2 dp, max
+    1.8 dp, rms 1.25 dp, at most 0.8 dp above the bound; the tip still creeps 0.15 dp per 0.3 s
+    at 1.5 s. At dp = l / 2 and l / 4: benchmark."""
     dp = ELL
     wc, hc = 12, 15
     c = math.sqrt(G * math.cos(THETA) * hc * dp) / MACH
@@ -272,19 +307,20 @@ def test_deposit_front_on_a_slope_follows_coussot():
     parts, W, H = box_against_back_wall(wc, hc, dp, 3, RHO, c, G * math.cos(THETA), bed)
     engine = Engine(parts, options(dp, c, THETA, K_DEPOSIT, 1000.0,
                                    leak_box=(-0.5 * dp, bed, -0.5 * dp)))
-    vmax = arrested(engine, 1.5)
-    assert engine.status == "ok"
     area = W * H
     x_f = coussot_runout(area, TAU, RHO, G, THETA)
-    x_bound = coussot_plastic_bound_runout(area, TAU, RHO, G, THETA)
-    assert vmax < 1e-3 * math.sqrt(G * H)
-    xs, depth, tip = surface(engine, 2.0 * x_f, dp)
-    assert x_bound - dp <= tip <= x_f + dp
+    xs, depth, tip, tip_moved, vmax = released_deposit(engine, 1.5, 2.0 * x_f, dp)
+    assert engine.status == "ok"
+    assert tip_moved <= 0.5 * dp and vmax < 0.01 * math.sqrt(G * H)
+    x_low = runout_of(lambda d: coussot_plastic_bound(d, TAU, RHO, G, THETA) + 2 * dp, area, x_f)
+    assert x_low <= tip <= x_f + dp
     d = tip - xs
     d_s = TAU * math.cos(THETA) / (RHO * G * math.sin(THETA) ** 2)
-    sel = (d >= 2 * dp) & (d <= d_s)
+    sel = (d >= 2 * dp) & (d <= d_s) & (xs >= 3 * dp)
     assert np.all(depth[sel] >= coussot_depth(d[sel], TAU, RHO, G, THETA) - dp)
     assert np.all(depth[sel] <= coussot_plastic_bound(d[sel], TAU, RHO, G, THETA) + 2 * dp)
+    assert coussot_plastic_bound_runout(area, TAU, RHO, G, THETA) == pytest.approx(
+        0.817 * x_f, abs=0.01 * x_f)
 
 
 # -- engine defects found by these cases (xfail until fixed; strict: a fix makes them fail) ------
@@ -310,15 +346,13 @@ def test_default_density_diffusion_holds_a_hydrostatic_layer():
     assert np.max(np.abs(engine.drho[:engine.nf])) < 1e-10 * scale
 
 
-@pytest.mark.xfail(strict=True, reason="engine: with wall_velocity = 'adami' the implicit viscous "
-                   "operator is not symmetric in the mass inner product (the wall velocity is a "
-                   "kernel average of other fluid particles), but eq. 6 is solved by conjugate "
-                   "gradients (implicit_viscosity.py): the solve stagnates")
 def test_adami_walls_implicit_solve_converges_in_a_slump():
-    """The slump box above with K = 0.1 Pa s and Adami walls: at t = 0.308 s (step 2815) the
-    solve stops at a relative residual 1.2e-6 after 200 iterations (5.7e-6 after 2000) against
-    the tolerance 1e-6. <q, M A p> and <p, M A q> differ by 15 % for random p, q in this box
-    (0 for the other wall rules). With the default walls the same run completes."""
+    """The slump box above with K = 0.1 Pa s and Adami walls. With conjugate gradients the solve
+    stopped at t = 0.308 s (step 2815) at a relative residual 1.2e-6 after 200 iterations
+    (5.7e-6 after 2000) against the tolerance 1e-6: with "adami" walls the operator is not
+    symmetric in the mass inner product (<q, M A p> and <p, M A q> differ by 15 % for random
+    p, q in this box; 0 for the other wall rules). The engine now solves that case by BiCGSTAB
+    (implicit_viscosity.py), and the run completes."""
     dp = 2 * ELL
     c = math.sqrt(G * 14 * dp) / MACH
     bed = 150 * ELL

@@ -24,8 +24,9 @@ Monaghan–Kajtar boundary particle is a particle at rest with the fluid's own v
 For eqs. 4 and 6, m_i s_ij is symmetric in (i, j), so M (I - dt A) is symmetric positive definite
 (M the particle masses) and the system is solved by conjugate gradients in the mass inner
 product with a 2 x 2 block-Jacobi preconditioner; eq. 5 is not symmetric (renormalisation,
-rho_i^2 vs rho_i rho_j) and uses BiCGSTAB with the same kind of preconditioner (the eq. 6
-diagonal). Both start from b + dt a_visc of the previous step. The nonlinearity of eta(gdot) is
+rho_i^2 vs rho_i rho_j), nor is any form with "adami" walls (the wall velocity is a kernel
+average of other particles' w: <q, M A p> and <p, M A q> differed by 15 % in a slump box), and
+these use BiCGSTAB with the same kind of preconditioner (the eq. 6 diagonal). Both start from b + dt a_visc of the previous step. The nonlinearity of eta(gdot) is
 lagged (Picard, eta from v^n): the same eta the explicit scheme uses for the step.
 """
 
@@ -85,8 +86,9 @@ def adami_wall_velocity(n_fluid_targets, targets, start, nbr, x, y, wx, wy, h, p
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, kind, wx, wy,
-                        u_wall, v_wall, momentum, adami, per_x, per_y, lx, ly, ox, oy):
-    """(ox, oy) = A(w) for eqs. 4 and 6 (and the Monaghan–Kajtar boundary) [m/s^2]."""
+                        u_wall, v_wall, momentum, adami, mk, per_x, per_y, lx, ly, ox, oy):
+    """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2]; with `mk` the wall pairs are Monaghan–Kajtar
+    boundary particles at rest, in the eq. 6 form whatever the momentum form (as rates.py)."""
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
@@ -99,6 +101,10 @@ def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, 
                 continue
             j = nbr[k]
             if kind[j] == WALL:
+                if mk:
+                    axi += s * wxi
+                    ayi += s * wyi
+                    continue
                 fac = wfac[k]
                 if fac != 0.0:
                     dwx = fac * wxi
@@ -127,10 +133,11 @@ def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, per_x, per_y,
-                     lx, ly, correct, mixx, mixy, miyy):
+def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, kind, mk,
+                     per_x, per_y, lx, ly, correct, mixx, mixy, miyy):
     """M_i^-1 of the renormalised velocity gradient (rates.density_strain_pass), frozen for
-    eq. 5; the identity where the correction is off or det M <= 0.05."""
+    eq. 5; the identity where the correction is off or det M <= 0.05. Monaghan–Kajtar boundary
+    particles (`mk`) take no part, as in pass 1."""
     for t in prange(n_fluid_targets):
         i = targets[t]
         mxx = 0.0
@@ -141,6 +148,8 @@ def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, pe
             if f == 0.0:
                 continue
             j = nbr[k]
+            if mk and kind[j] == WALL:
+                continue
             dx = x[i] - x[j]
             dy = y[i] - y[j]
             dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
@@ -161,9 +170,10 @@ def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, pe
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kind, wx, wy,
-              u_wall, v_wall, adami, eta, mixx, mixy, miyy, per_x, per_y, lx, ly,
+              u_wall, v_wall, adami, mk, eta, mixx, mixy, miyy, per_x, per_y, lx, ly,
               txx, txy, tyy):
-    """tau = 2 eta D'(L(w)) with L(w) the gradient of pass 1 (walls at w_b), M^-1 frozen."""
+    """tau = 2 eta D'(L(w)) with L(w) the gradient of pass 1 (Morris walls at w_b; Monaghan–Kajtar
+    boundary particles, `mk`, take no part in L, as in pass 1), M^-1 frozen."""
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
@@ -178,6 +188,8 @@ def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kin
                 continue
             j = nbr[k]
             if kind[j] == WALL:
+                if mk:
+                    continue
                 if adami:
                     dux = u_wall[j] - wxi
                     duy = v_wall[j] - wyi
@@ -209,9 +221,10 @@ def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kin
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def stress_divergence(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, irho, kind,
-                      txx, txy, tyy, per_x, per_y, lx, ly, ox, oy):
-    """eq. 5 deviatoric term, a_i = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij; a wall
-    particle shows the fluid particle's stress (as in rates.momentum_pass)."""
+                      txx, txy, tyy, mk, coef, wx, wy, per_x, per_y, lx, ly, ox, oy):
+    """eq. 5 deviatoric term, a_i = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij; a Morris
+    wall particle shows the fluid particle's stress, a Monaghan–Kajtar one (`mk`) adds the
+    eq. 6 friction coef w_i instead (as in rates.momentum_pass)."""
     for t in prange(n_fluid_targets):
         i = targets[t]
         ai = irho[i] * irho[i]
@@ -223,6 +236,10 @@ def stress_divergence(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, 
                 continue
             j = nbr[k]
             aj = irho[j] * irho[j]
+            if kind[j] == WALL and mk:
+                axi += coef[k] * wx[i]
+                ayi += coef[k] * wy[i]
+                continue
             if kind[j] == WALL:
                 sxx = txx[i] * (ai + aj)
                 sxy = txy[i] * (ai + aj)
@@ -450,11 +467,12 @@ class ViscousSolver:
         o = e.o
         self._x, self._y = x, y
         self._adami = e.boundary == MORRIS_BOUNDARY and e.wall_mode == WALL_ADAMI
+        self._mk = e.boundary != MORRIS_BOUNDARY
         self.pxx, self.pxy, self.pyy = e.pxx, e.pxy, e.pyy
         if e.momentum == STRESS:
             gradient_inverse(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
-                             e.vol, e.per_x, e.per_y, e.lx, e.ly, o.gradient_correction,
-                             self.mixx, self.mixy, self.miyy)
+                             e.vol, e.kind, self._mk, e.per_x, e.per_y, e.lx, e.ly,
+                             o.gradient_correction, self.mixx, self.mixy, self.miyy)
         self.apply(e, wx, wy, self.awx, self.awy)
 
     def apply(self, e, wx, wy, ox, oy):
@@ -465,16 +483,16 @@ class ViscousSolver:
                                 e.o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
         if e.momentum == STRESS:
             stress_of(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, e.wfac, x, y,
-                      e.vol, e.kind, wx, wy, self.uw, self.vw, self._adami, e.eta, self.mixx,
-                      self.mixy, self.miyy, e.per_x, e.per_y, e.lx, e.ly,
+                      e.vol, e.kind, wx, wy, self.uw, self.vw, self._adami, self._mk, e.eta,
+                      self.mixx, self.mixy, self.miyy, e.per_x, e.per_y, e.lx, e.ly,
                       self.txx, self.txy, self.tyy)
             stress_divergence(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
-                              e.mass, e.irho, e.kind, self.txx, self.txy, self.tyy,
-                              e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+                              e.mass, e.irho, e.kind, self.txx, self.txy, self.tyy, self._mk,
+                              e.coef, wx, wy, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
         else:
             apply_pair_operator(e.n_fluid_targets, e.targets, e.start, e.nbr, e.coef,
                                 e.wfac, x, y, e.kind, wx, wy, self.uw, self.vw, e.momentum,
-                                self._adami, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+                                self._adami, self._mk, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
 
     # -- the solve -----------------------------------------------------------------------------
     def solve(self, e, dt, x, y, bx, by, guess_x, guess_y):
@@ -491,7 +509,9 @@ class ViscousSolver:
         if bnorm == 0.0:
             ok, it, res = True, 0, 0.0
             combine(idx, 0.0, bx, by, 0.0, bx, by, self.awx, self.awy)
-        elif e.momentum == STRESS:
+        elif e.momentum == STRESS or self._adami:
+            # eq. 5, and "adami" walls (w_b a kernel average of other particles' w): A is not
+            # symmetric in the mass inner product, conjugate gradients would stagnate
             ok, it, res = self._bicgstab(e, idx, m, dt, bx, by, bnorm)
         else:
             ok, it, res = self._cg(e, idx, m, dt, bx, by, bnorm)
