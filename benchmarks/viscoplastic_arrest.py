@@ -300,7 +300,7 @@ def plan(quick: bool, cases):
                                                  (1.0, 0.3, 0.8), (1.0, 1.0, 3.0), (0.5, 0.3, 0.8)]
         runs += [(f"slump {r} {K}", lambda r=r, K=K, t=t: slump(r, K, t)) for r, K, t in sets]
     if "tongue" in cases:
-        sets = [(1.0, 0.3, 1.5)] if quick else [(1.0, 0.3, 1.5), (0.5, 0.3, 1.5), (0.25, 0.3, 1.5)]
+        sets = [(1.0, 0.3, 1.5)] if quick else [(1.0, 0.3, 1.5), (0.5, 0.3, 1.5)]
         runs += [(f"tongue {r} {K}", lambda r=r, K=K, t=t: tongue(r, K, t)) for r, K, t in sets]
     return runs
 

@@ -7,14 +7,16 @@ otherwise, the viscosity cap at its default B tau_c; eq. 6 momentum, the engine'
 h = 1.5 dp, c = sqrt(g cos(theta) H) / 0.1 (M = 0.1 on the initial depth H).
 Density diffusion is OFF (eq. 3 alone): with eq. 9 the bed pumps density into a layer at rest
 (`test_default_density_diffusion_holds_a_hydrostatic_layer`, xfail) and a mud at B tau_c =
-1e4 Pa s cannot relax it, so the creep of a layer at rest grows by 9 % in 0.3 s.
+1e4 Pa s cannot relax it: the creep of a layer at rest is 5.6 % fast after 0.3 s, 30 % after
+0.6 s (benchmark, "rusanov" rows).
 
 The closed forms are the long-wave (shallow) statements. Where the profile is a few particles
 thick the tolerances are in dp; where 2D plasticity allows a different arrested shape the
 tolerance is the plastic bound (`sph_cases.slump_plastic_bound`), derived, not fitted. Finer
 resolutions and more parameters: benchmarks/viscoplastic_arrest.py, docs/validation.md.
-The two xfail tests at the end pin two engine defects these cases exposed (strict: they fail
-as soon as the engine is fixed, so that the marks are removed).
+The tests at the end pin two engine defects these cases exposed: eq. 9 at a wall (xfail,
+strict: it fails as soon as the engine is fixed, so that the mark is removed) and conjugate
+gradients on the non-symmetric operator of Adami walls (fixed: BiCGSTAB).
 """
 
 import math
@@ -103,8 +105,9 @@ def test_layer_thinner_than_h_stop_creeps_at_the_regularisation_rate(creep, B):
 
 
 def test_creep_shrinks_as_one_over_b(creep):
-    """u_s(B) / u_s(10 B) = 10 within 1 % (SPH and exact alike; the K term K / (B tau_c) = 1e-2
-    at B = 10 is the only departure from 1/B)."""
+    """u_s(B) / u_s(10 B): the exact film's within 1 % and 10 within 2 % (the K term,
+    K / (B tau_c) = 1e-2 at B = 10 s, is the only departure from 1/B). Measured: 9.86 and 9.99,
+    the exact film's 9.86 and 9.99."""
     speed = {B: np.mean(creep[B]["u"][creep[B]["top"]]) for B in CREEP_B}
     exact = {B: np.mean(creep[B]["exact"][creep[B]["top"]]) for B in CREEP_B}
     for lo, hi in ((10.0, 100.0), (100.0, 1000.0)):
@@ -143,9 +146,10 @@ def test_arrest_threshold_lies_within_four_particle_spacings_above_h_stop(rows, 
     The SPH threshold is not at h_stop exactly: a layer whose sheared part is thinner than
     about 2 dp does not flow -- surface speed / exact film = 0.03, 0.43, 0.96, 1.06 at
     h_stop + 1, 2, 3, 4 dp (docs/validation.md, also at dp = h_stop / 20 and / 40): a shear
-    layer thinner than the kernel support 2h = 3 dp is not resolved. Tolerances: creep 10 %,
-    flowing film 15 % (sheared part 4 dp: the yield surface +-dp/2 of the previous test is
-    +-25 % of the plug speed here). Measured: creep -0.8 %, film +6 %."""
+    layer thinner than the kernel support 2h = 3 dp is not resolved. Tolerances: creep 10 %
+    (near tau_c the creep rate -ln(1 - tau / tau_c) / B is steep in tau: the bottom rows carry
+    0.85-0.9 tau_c), flowing film 15 % (sheared part 4 dp: the yield surface +-dp/2 of the
+    previous test is +-25 % of the plug speed here). Measured: creep -4.3 %, film +6.1 %."""
     dp = H_STOP / 10
     run = layer(rows, dp, 1000.0, 0.1)
     u, exact, top = run["u"], run["exact"], run["top"]
@@ -239,7 +243,8 @@ def test_slump_comes_to_rest_with_the_square_root_profile():
     Closed form (long-wave): h = sqrt(2 l d), runout x_f = (3 A / (2 sqrt(2 l)))^(2/3) = 100.6 l.
     2D plasticity admits deposits up to ~2 l deeper (`slump_plastic_bound`: the horizontal
     normal stress may sit 2 tau_c below the vertical one; runout down to 86.3 l, -14.3 %), and
-    where between the two a release stops depends on how it stops. So the test holds the
+    where between the two a release stops depends on how it stops (a slow one, K = 1 Pa s, stops
+    at the bound's runout: -14.1 %, -14.3 % at dp = 2 l, l; benchmark). So the test holds the
     deposit (d >= 2 dp from the tip, x >= 2h from the wall) to the band
     [sqrt(2 l d) - dp, plastic bound + 2 dp] -- dp: the surface is one particle layer; 2 dp: a
     sheared layer thinner than ~2 dp does not flow (threshold test above) -- and the tip to
@@ -299,7 +304,7 @@ def test_deposit_front_on_a_slope_follows_coussot():
     runout 38.7 l, -18.3 %).
     Measured: runout -18.3 % (the plastic bound's), tip profile - Coussot: mean +1.2 dp, max
     1.8 dp, rms 1.25 dp, at most 0.8 dp above the bound; the tip still creeps 0.15 dp per 0.3 s
-    at 1.5 s. At dp = l / 2 and l / 4: benchmark."""
+    at 1.5 s. At dp = l / 2 (benchmark): runout -17.0 %, tip profile +1.0 l mean, 1.1 l rms."""
     dp = ELL
     wc, hc = 12, 15
     c = math.sqrt(G * math.cos(THETA) * hc * dp) / MACH
@@ -323,7 +328,7 @@ def test_deposit_front_on_a_slope_follows_coussot():
         0.817 * x_f, abs=0.01 * x_f)
 
 
-# -- engine defects found by these cases (xfail until fixed; strict: a fix makes them fail) ------
+# -- engine defects found by these cases ------------------------------------------------------
 
 @pytest.mark.xfail(strict=True, reason="engine: the Adami wall density (rho_f-weighted "
                    "hydrostatic term, boundary.py) differs from the rho0 g . r / c^2 that eq. 9's "
@@ -333,9 +338,9 @@ def test_default_density_diffusion_holds_a_hydrostatic_layer():
     """A layer exactly hydrostatic (rho = rho0 + rho0 g cos (h - y) / c^2) on the bed, with eq. 9
     and its hydrostatic correction (the defaults): the density rate should vanish to round-off,
     as it does inside the layer and at its free surface. Measured: +3.5e-2 rho0 per second in
-    the bottom row (+2.3e-3 in the next), 1e-15 elsewhere; over 0.3 s the layer's pressure rises
-    13 % (bed) to 230 % (surface row) above hydrostatic and at B = 1000 s its creep is 9 % fast
-    and growing (x1.34 at 0.6 s)."""
+    the bottom row (+2.3e-3 in the next), 1e-15 elsewhere. Run on at B = 1000 s, the bed pressure
+    is 12.7 % above hydrostatic after 0.3 s and 25.5 % after 0.6 s, the creep 5.6 % and 29.6 %
+    fast (benchmarks/viscoplastic_arrest.py, "rusanov" rows)."""
     dp = 0.5 * H_STOP / 10
     c = math.sqrt(G * math.cos(THETA) * 10 * dp) / MACH
     parts, h = incline_layer(10, 12, dp, 4, RHO, c, G * math.cos(THETA))
