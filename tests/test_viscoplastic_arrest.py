@@ -251,7 +251,10 @@ def test_slump_comes_to_rest_with_the_square_root_profile():
     [runout of that upper edge, x_f + dp]; an inertial overshoot fails the upper limit (K =
     0.1 Pa s runs out 9 % too far, benchmark). At rest: the tip moves < dp/2 over the last 0.3 s.
     Measured: runout -7.1 % of x_f, profile - sqrt(2 l d): max 1.8 dp, rms 0.9 dp (3.5 l, 1.8 l),
-    at most 0.7 dp above the plastic bound; max speed 2e-5 m/s at the end (creep ~ h / B)."""
+    at most 0.7 dp above the plastic bound; max speed 2e-5 m/s at the end (creep ~ h / B).
+    The band holds at this resolution only: at dp = l and l/2 the deposit (runout -10.8, -12.3 %)
+    sits up to 2.3-2.4 l (2.4, 4.5 dp) above the bound in bulges left by the collapse, an excess
+    that does not shrink with dp (docs/validation.md, "Viscoplastic arrest")."""
     dp = 2 * ELL
     wc, hc = 17, 14
     c = math.sqrt(G * hc * dp) / MACH
