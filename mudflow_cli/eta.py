@@ -5,7 +5,7 @@
   that, the time the front needs to reach the last gauge at its recent speed, + the same margin;
   never later than ``run.end_time`` (and ``run.end_time`` when the front is not moving).
 - ``campaign_eta``: wall seconds until a campaign is done, from the *work* done so far. A run's
-  work is its weight (``run_weight``: cost ~ particles x steps ~ dp^-3, relative) times the
+  work is its weight (``run_weight``: cost ~ particles x steps ~ dp^-3 / M, relative) times the
   fraction done (simulated time / expected end time); the measured cost of a unit of work
   (wall seconds spent / work done, over finished and running runs) prices the work left, shared
   by the workers. Counting finished runs instead would be wrong for campaigns whose runs differ
@@ -56,9 +56,11 @@ def expected_end_time(t: float, end_time: float, stop_after: float, last_gauge_x
     return float(min(max(estimate, t), end_time))
 
 
-def run_weight(dp: float, dp_ref: float = 0.01) -> float:
-    """Relative cost of a run at particle spacing dp (m): particles ~ dp^-2, steps ~ dp^-1."""
-    return (dp_ref / dp) ** 3
+def run_weight(dp: float, mach: float = 0.2, dp_ref: float = 0.01, mach_ref: float = 0.2) -> float:
+    """Relative cost of a run at particle spacing dp (m) and Mach number M (eq. 7): particles
+    ~ dp^-2, steps ~ 1/(dp M) (the acoustic step h/c, c = sqrt(g H)/M, sets the step of the
+    implicit viscous scheme; the explicit one's viscous limit makes fine runs dearer still)."""
+    return (dp_ref / dp) ** 3 * (mach_ref / mach)
 
 
 @dataclass

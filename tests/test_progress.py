@@ -69,9 +69,27 @@ def test_campaign_eta_from_work_not_from_runs_counted():
     assert campaign_eta([crash, RunWork(1.0, 0.5, 10.0), RunWork(1.0, 0.0, 0.0)], 1) == pytest.approx(30.0)
 
 
-def test_run_weight_follows_dp():
+def test_run_weight_follows_dp_and_mach():
     assert run_weight(0.01) == 1.0
     assert run_weight(0.005) == pytest.approx(8.0)
+    assert run_weight(0.01, mach=0.05) == pytest.approx(4.0)     # 4x the acoustic steps
+
+
+def test_sweep_starts_the_dearest_runs_first():
+    """Longest-first order on the paper's Table 2: the 2 mm, M = 0.03 run (Sim 8) first, the
+    2.9 mm runs at M = 0.2 and the 3 mm Sim 0 last (file order among equals)."""
+    from pathlib import Path
+
+    from mudflow_cli.commands.sweep import _weight
+    from mudflow_cli.config.campaign import load_campaign
+
+    cfg = load_campaign(Path(__file__).parents[1] / "campaigns" / "table2.toml")
+    ordered = sorted(cfg.runs, key=lambda r: -_weight(r))
+    assert (ordered[0].case.numerics.dp, ordered[0].case.numerics.mach) == (0.002, 0.03)
+    last = [r.variant for r in ordered[-7:]]          # Sim 0: dp = 3 mm, the lightest
+    assert last == ["sim01", "sim02", "sim03", "sim05", "sim09", "sim10", "sim00"]
+    weights = [_weight(r) for r in ordered]
+    assert weights == sorted(weights, reverse=True) and len(weights) == 12
 
 
 def test_progress_file_is_throttled_and_read_back(tmp_path):

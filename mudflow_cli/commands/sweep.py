@@ -112,12 +112,14 @@ def execute_campaign(cfg, rdir: Path, *, workers: int, backend: str = "loky",
 
     err = err if err is not None else Console(stderr=True, markup=False, highlight=False,
                                               soft_wrap=True)
-    todo = camp.pending_runs(cfg, rdir)
+    # longest first (LPT): the dearest runs start at once, so no worker is left with one at
+    # the end; the order changes no result (each run is independent, merged in campaign order)
+    todo = sorted(camp.pending_runs(cfg, rdir), key=lambda r: -_weight(r))
     resumed = sum(camp.run_state(rdir, r) == "resume" for r in todo)
     err.print(f"{cfg.name}: {len(cfg.runs)} runs, {len(cfg.runs) - len(todo)} already done, "
               f"{len(todo)} to run ({backend})" + (f", {resumed} from a checkpoint" if resumed else "")
               + f" in {rdir}")
-    tracked = [(r.run_id, run_weight(r.case.numerics.dp), camp.run_dir(rdir, r) / camp.PROGRESS_NAME)
+    tracked = [(r.run_id, _weight(r), camp.run_dir(rdir, r) / camp.PROGRESS_NAME)
                for r in todo]
     try:
         with SweepProgress(err, cfg.name, tracked, workers) as progress, _term_as_interrupt():
@@ -131,6 +133,11 @@ def execute_campaign(cfg, rdir: Path, *, workers: int, backend: str = "loky",
         Console(stderr=True, markup=False, soft_wrap=True).print(f"interrupted: {done}/{len(cfg.runs)} runs finished in {rdir}; "
                                    "run the same command again to finish the rest")
         raise typer.Exit(130) from None
+
+
+def _weight(run) -> float:
+    """A run's relative cost (eta.run_weight) from its case's dp and Mach number."""
+    return run_weight(run.case.numerics.dp, run.case.numerics.mach)
 
 
 @contextlib.contextmanager
