@@ -79,10 +79,19 @@ def wall_theta(mode, theta_max, nx, ny, off, xw, yw, xf, yf):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def wall_pressure_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, kind, rho0, c2,
-                       gx, gy, h, per_x, per_y, lx, ly, p_wall, rho_wall, u_wall, v_wall):
-    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target, and the mirrored
-    kernel-averaged fluid velocity (used by wall_velocity = "adami")."""
+def wall_pressure_pass(pairs, box, walls, model, x, y, u, v, rho):
+    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target of `pairs`
+    (groups.py), into walls.p and walls.rho, and the mirrored kernel-averaged fluid velocity
+    (used by wall_velocity = "adami") into walls.u, walls.v."""
+    targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
+    n_fluid_targets = pairs.n_fluid
+    per_x, per_y, lx, ly = box
+    p_wall, rho_wall, u_wall, v_wall = walls.p, walls.rho, walls.u, walls.v
+    rho0 = model.rho0
+    c2 = model.c * model.c
+    gx = model.gx
+    gy = model.gy
+    h = model.h
     nt = targets.size
     for t in prange(n_fluid_targets, nt):
         w = targets[t]
@@ -126,15 +135,18 @@ def monaghan_kajtar_pair(k_over_beta, m_i, m_k, dx, dy, r2, h):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def wall_contact(near, targets, start, nbr, kind, xs, ys, u, v, wnx, wny, woff,
-                 contact, half_width, dt, per_x, per_y, lx, ly, x, y, acted):
+def wall_contact(near, pairs, box, walls, xs, ys, u, v, contact, half_width, dt, x, y, acted):
     """Impermeability of the wall line (eq. W3), between the kick and the last half drift of a
     step: a fluid particle whose mid-step centre (xs, ys) is closer than `contact` [m] to the
     wall line of a wall (or boundary) particle it stands over (tangential offset <= half_width
     [m]) and that moves into it (v . n < 0) loses that normal velocity component,
     v <- v - (v . n) n (a perfectly inelastic contact: the wall's reaction), and its drift is
     redone, x = xs + dt/2 v. Mass is untouched; acted[i] = 1 where it acted (left as it was for
-    the others). `near`: the fluid targets with a wall neighbour (`fluid_targets_near_walls`)."""
+    the others). `near`: the fluid targets of `pairs` with a wall neighbour
+    (`fluid_targets_near_walls`)."""
+    targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
+    per_x, per_y, lx, ly = box
+    kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
     half = 0.5 * dt
     for q in prange(near.size):
         t = near[q]

@@ -58,9 +58,10 @@ def implicit_pair(cleary, m_j, eta_i, eta_j, irho_i, irho_j, f, dx, dy, r2, eps,
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def adami_wall_velocity(n_fluid_targets, targets, start, nbr, x, y, wx, wy, h, per_x, per_y,
-                        lx, ly, u_wall, v_wall):
+def adami_wall_velocity(pairs, box, h, x, y, wx, wy, u_wall, v_wall):
     """w_b = -sum_f w_f W_bf / sum_f W_bf of every wall target (boundary.wall_pressure_pass)."""
+    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    per_x, per_y, lx, ly = box
     nt = targets.size
     for t in prange(n_fluid_targets, nt):
         w = targets[t]
@@ -85,10 +86,14 @@ def adami_wall_velocity(n_fluid_targets, targets, start, nbr, x, y, wx, wy, h, p
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, kind, wx, wy,
-                        u_wall, v_wall, momentum, adami, mk, per_x, per_y, lx, ly, ox, oy):
-    """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2]; with `mk` the wall pairs are Monaghan–Kajtar
-    boundary particles at rest, in the eq. 6 form whatever the momentum form (as rates.py)."""
+def apply_pair_operator(pairs, box, op, kind, x, y, wx, wy, u_wall, v_wall, momentum, adami, mk,
+                        ox, oy):
+    """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2], `op` the frozen operator (groups.Operator); with
+    `mk` the wall pairs are Monaghan–Kajtar boundary particles at rest, in the eq. 6 form
+    whatever the momentum form (as rates.py)."""
+    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    per_x, per_y, lx, ly = box
+    coef, wfac = op.coef, op.wfac
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
@@ -133,11 +138,12 @@ def apply_pair_operator(n_fluid_targets, targets, start, nbr, coef, wfac, x, y, 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, kind, mk,
-                     per_x, per_y, lx, ly, correct, mixx, mixy, miyy):
+def gradient_inverse(pairs, box, kind, fcache, x, y, vol, mk, correct, mixx, mixy, miyy):
     """M_i^-1 of the renormalised velocity gradient (rates.density_strain_pass), frozen for
     eq. 5; the identity where the correction is off or det M <= 0.05. Monaghan–Kajtar boundary
     particles (`mk`) take no part, as in pass 1."""
+    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
         mxx = 0.0
@@ -169,11 +175,12 @@ def gradient_inverse(n_fluid_targets, targets, start, nbr, fcache, x, y, vol, ki
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kind, wx, wy,
-              u_wall, v_wall, adami, mk, eta, mixx, mixy, miyy, per_x, per_y, lx, ly,
-              txx, txy, tyy):
+def stress_of(pairs, box, kind, fcache, wfac, x, y, vol, wx, wy, u_wall, v_wall, adami, mk, eta,
+              mixx, mixy, miyy, txx, txy, tyy):
     """tau = 2 eta D'(L(w)) with L(w) the gradient of pass 1 (Morris walls at w_b; Monaghan–Kajtar
     boundary particles, `mk`, take no part in L, as in pass 1), M^-1 frozen."""
+    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
@@ -220,11 +227,13 @@ def stress_of(n_fluid_targets, targets, start, nbr, fcache, wfac, x, y, vol, kin
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def stress_divergence(n_fluid_targets, targets, start, nbr, fcache, x, y, mass, irho, kind,
-                      txx, txy, tyy, mk, coef, wx, wy, per_x, per_y, lx, ly, ox, oy):
+def stress_divergence(pairs, box, kind, fcache, x, y, mass, irho, txx, txy, tyy, mk, coef, wx, wy,
+                      ox, oy):
     """eq. 5 deviatoric term, a_i = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij; a Morris
     wall particle shows the fluid particle's stress, a Monaghan–Kajtar one (`mk`) adds the
     eq. 6 friction coef w_i instead (as in rates.momentum_pass)."""
+    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
         ai = irho[i] * irho[i]
@@ -466,8 +475,7 @@ class ViscousSolver:
         self._mk = e.boundary != MORRIS_BOUNDARY
         self.pxx, self.pxy, self.pyy = e.pxx, e.pxy, e.pyy
         if e.momentum == STRESS:
-            gradient_inverse(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
-                             e.vol, e.kind, self._mk, e.per_x, e.per_y, e.lx, e.ly,
+            gradient_inverse(e.pairs, e.box, e.kind, e.fcache, x, y, e.vol, self._mk,
                              o.gradient_correction, self.mixx, self.mixy, self.miyy)
         self.apply(e, wx, wy, self.awx, self.awy)
 
@@ -475,20 +483,16 @@ class ViscousSolver:
         """(ox, oy) = A(w) [m/s^2]."""
         x, y = self._x, self._y
         if self._adami:
-            adami_wall_velocity(e.n_fluid_targets, e.targets, e.start, e.nbr, x, y, wx, wy,
-                                e.o.h, e.per_x, e.per_y, e.lx, e.ly, self.uw, self.vw)
+            adami_wall_velocity(e.pairs, e.box, e.o.h, x, y, wx, wy, self.uw, self.vw)
         if e.momentum == STRESS:
-            stress_of(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, e.wfac, x, y,
-                      e.vol, e.kind, wx, wy, self.uw, self.vw, self._adami, self._mk, e.eta,
-                      self.mixx, self.mixy, self.miyy, e.per_x, e.per_y, e.lx, e.ly,
+            stress_of(e.pairs, e.box, e.kind, e.fcache, e.wfac, x, y, e.vol, wx, wy, self.uw,
+                      self.vw, self._adami, self._mk, e.eta, self.mixx, self.mixy, self.miyy,
                       self.txx, self.txy, self.tyy)
-            stress_divergence(e.n_fluid_targets, e.targets, e.start, e.nbr, e.fcache, x, y,
-                              e.mass, e.irho, e.kind, self.txx, self.txy, self.tyy, self._mk,
-                              e.coef, wx, wy, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+            stress_divergence(e.pairs, e.box, e.kind, e.fcache, x, y, e.mass, e.irho, self.txx,
+                              self.txy, self.tyy, self._mk, e.coef, wx, wy, ox, oy)
         else:
-            apply_pair_operator(e.n_fluid_targets, e.targets, e.start, e.nbr, e.coef,
-                                e.wfac, x, y, e.kind, wx, wy, self.uw, self.vw, e.momentum,
-                                self._adami, self._mk, e.per_x, e.per_y, e.lx, e.ly, ox, oy)
+            apply_pair_operator(e.pairs, e.box, e.operator, e.kind, x, y, wx, wy, self.uw,
+                                self.vw, e.momentum, self._adami, self._mk, ox, oy)
 
     # -- the solve -----------------------------------------------------------------------------
     def solve(self, e, dt, x, y, bx, by, guess_x, guess_y):

@@ -33,23 +33,39 @@ IMPEDANCE_LIMITED = 2      # rho min(3 |v_n|, c) |v_n|      # support = tr(M)/2 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, mass, vol, kind,
-                        wnx, wny, woff, rho_wall, u_wall, v_wall, h, c, rusanov_coef,
-                        hydro_x, hydro_y,
-                        boundary, wall_mode,
-                        theta_max, K, n_index, tau_c, B, eta_cap, momentum, correct_gradient,
-                        per_x, per_y, lx, ly, fcache, drho, eta, txx, txy, tyy, support):
-    """Pass 1 over fluid targets. Writes fcache[k], drho, eta and (eq. 5) tau.
+def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, fcache, drho, eta,
+                        txx, txy, tyy, support):
+    """Pass 1 over the fluid targets of `pairs` (groups.py). Writes fcache[k] (F_ij of pair k),
+    drho, eta and (eq. 5) tau = (txx, txy, tyy); support = tr(M)/2.
 
     vol = m / rho per particle (walls: m / rho_wall), see `particle_terms`.
-    (hydro_x, hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
-    With `correct_gradient` the velocity gradient is renormalised, L <- L M^-1 with
+    (model.hydro_x, model.hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
+    With model.correct_gradient the velocity gradient is renormalised, L <- L M^-1 with
     M = -sum_j V_j r_ij (x) grad_i W_ij (Bonet & Lok 1999), exact for any linear velocity field
     even where the kernel is truncated (free surface); left uncorrected where det M <= 0.05
     (a particle with almost no neighbours).
     """
+    targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
+    per_x, per_y, lx, ly = box
+    kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
+    rho_wall, u_wall, v_wall = walls.rho, walls.u, walls.v
+    h = model.h
+    c = model.c
+    rusanov_coef = model.rusanov
+    hydro_x = model.hydro_x
+    hydro_y = model.hydro_y
+    boundary = model.boundary
+    wall_mode = model.wall_mode
+    theta_max = model.theta_max
+    K = model.K
+    n_index = model.n_index
+    tau_c = model.tau_c
+    B = model.B
+    eta_cap = model.eta_cap
+    momentum = model.momentum
+    correct_gradient = model.correct_gradient
     h2x4 = 4.0 * h * h
-    for t in prange(n_fluid_targets):
+    for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
         yi = y[i]
@@ -129,10 +145,14 @@ def density_strain_pass(n_fluid_targets, targets, start, nbr, x, y, u, v, rho, m
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, irho, prho2):
+def particle_terms(n_fluid, walls, model, rho, mass, vol, irho, prho2):
     """Per-particle factors of the pair terms, so the pair loops never divide by a density:
-    vol = m / rho, irho = 1 / rho, prho2 = p / rho^2 (fluid from eq. 7, walls from the wall pass).
+    vol = m / rho, irho = 1 / rho, prho2 = p / rho^2 (fluid from eq. 7, walls from the wall pass:
+    walls.rho, walls.p).
     """
+    rho0 = model.rho0
+    c2 = model.c * model.c
+    rho_wall, p_wall = walls.rho, walls.p
     n = rho.size
     for i in prange(n):
         if i < n_fluid:
@@ -148,20 +168,36 @@ def particle_terms(n_fluid, kind, rho, mass, rho0, c2, rho_wall, p_wall, vol, ir
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def momentum_pass(n_fluid_targets, targets, start, nbr, fcache, x, y, u, v, mass, irho, prho2,
-                  support, kind, wnx, wny, woff, u_wall, v_wall, eta, txx, txy, tyy, h, c, rho0,
-                  gx, gy, alpha, beta, momentum, boundary, wall_mode, theta_max, mk_k_over_beta,
-                  per_x, per_y, lx, ly, viscous, impedance, coef, wfac, pxx, pxy, pyy, ax, ay):
-    """Pass 2 over fluid targets: total acceleration of each fluid particle; without `viscous`
-    the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar friction) are left out, for the
-    implicit viscous step (implicit_viscosity.py), whose frozen pair coefficients s_ij (coef),
-    wall factors 1 + theta' (wfac) and diagonal blocks (pxx, pxy, pyy) are written instead, from
-    the same pair quantities. With `impedance` a Morris wall particle adds
-    the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a fluid particle approaching the
-    wall to its pressure (boundary.py, eq. W2)."""
+def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, support, eta, txx, txy,
+                  tyy, fcache, viscous, op, ax, ay):
+    """Pass 2 over the fluid targets of `pairs` (groups.py): total acceleration (ax, ay) of each
+    fluid particle. Without `viscous` the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar
+    friction) are left out, for the implicit viscous step (implicit_viscosity.py), whose frozen
+    operator `op` (groups.Operator: pair coefficients s_ij, wall factors 1 + theta', diagonal
+    blocks of -A) is written instead, from the same pair quantities. With model.impedance a
+    Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
+    fluid particle approaching the wall to its pressure (boundary.py, eq. W2)."""
+    targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
+    per_x, per_y, lx, ly = box
+    kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
+    u_wall, v_wall = walls.u, walls.v
+    coef, wfac, pxx, pxy, pyy = op
+    h = model.h
+    c = model.c
+    rho0 = model.rho0
+    gx = model.gx
+    gy = model.gy
+    alpha = model.alpha
+    beta = model.beta
+    momentum = model.momentum
+    boundary = model.boundary
+    wall_mode = model.wall_mode
+    theta_max = model.theta_max
+    mk_k_over_beta = model.mk_k_over_beta
+    impedance = model.impedance
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
-    for t in prange(n_fluid_targets):
+    for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
         yi = y[i]

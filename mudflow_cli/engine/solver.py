@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mudflow_cli.engine import boundary, cells, integrate, momentum, rates
+from mudflow_cli.engine.groups import Operator, Pairs, Walls, box_of, model_of
 from mudflow_cli.engine.implicit_viscosity import ViscousSolver
 
 MOMENTUM = {"stress": momentum.STRESS, "cleary": momentum.CLEARY, "morris": momentum.MORRIS}
@@ -180,6 +181,15 @@ class Engine:
         self.status = "ok"
         self.status_reason = ""
         self._lists_valid = False
+        self.box = box_of(self.per_x, self.per_y, self.lx, self.ly)
+        self.model = model_of(
+            h=o.h, c=self.c, rho0=o.rho0, gx=self.gx, gy=self.gy,
+            rusanov=o.rusanov_coefficient, hydro_x=self.hydro_x, hydro_y=self.hydro_y,
+            alpha=o.alpha, beta=o.beta, K=o.consistency, n_index=o.flow_index,
+            tau_c=o.yield_stress, B=o.regularization, eta_cap=o.viscosity_cap,
+            momentum=self.momentum, correct_gradient=o.gradient_correction,
+            boundary=self.boundary, wall_mode=self.wall_mode, theta_max=o.theta_max,
+            mk_k_over_beta=o.mk_strength / o.mk_beta, impedance=WALL_IMPEDANCE[o.wall_impedance])
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._build_lists(self.x, self.y)
@@ -254,47 +264,48 @@ class Engine:
         self._lists_valid = True
         self.timings["neighbours"] += time.perf_counter() - t0
 
+    # -- kernel argument groups (groups.py): views of the engine's arrays, built per call
+    @property
+    def pairs(self) -> Pairs:
+        """The neighbour lists of the last rebuild."""
+        return Pairs(self.n_fluid_targets, self.targets, self.start, self.nbr)
+
+    @property
+    def walls(self) -> Walls:
+        return Walls(self.kind, self.wnx, self.wny, self.woff, self.p_wall, self.rho_wall,
+                     self.u_wall, self.v_wall)
+
+    @property
+    def operator(self) -> Operator:
+        """The implicit viscous operator frozen by the last momentum pass (eq. I1)."""
+        return Operator(self.coef, self.wfac, self.pxx, self.pxy, self.pyy)
+
     # -- one force evaluation ---------------------------------------------------------------
     def _wall_and_particle_terms(self, x, y, u, v, rho):
-        o = self.o
-        c2 = self.c * self.c
+        walls = self.walls
         if self.boundary == rates.BOUNDARY_MORRIS:
-            boundary.wall_pressure_pass(self.n_fluid_targets, self.targets, self.start, self.nbr,
-                                        x, y, u, v, rho, self.kind, o.rho0, c2, self.gx,
-                                        self.gy, o.h, self.per_x, self.per_y, self.lx, self.ly,
-                                        self.p_wall, self.rho_wall, self.u_wall, self.v_wall)
-        rates.particle_terms(self.nf, self.kind, rho, self.mass, o.rho0, c2, self.rho_wall,
-                             self.p_wall, self.vol, self.irho, self.prho2)
+            boundary.wall_pressure_pass(self.pairs, self.box, walls, self.model, x, y, u, v, rho)
+        rates.particle_terms(self.nf, walls, self.model, rho, self.mass, self.vol, self.irho,
+                             self.prho2)
 
     def _forces(self, x, y, u, v, rho, dt_density=0.0):
         """One force evaluation at (x, y, u, v, rho). Staggered density update: after pass 1,
         rho <- rho + dt_density drho (the fluid density advanced to the middle of the step,
         integrate.py) and the pressure terms are recomputed from it before pass 2."""
-        o = self.o
         t0 = time.perf_counter()
         self._wall_and_particle_terms(x, y, u, v, rho)
         t1 = time.perf_counter()
-        rates.density_strain_pass(
-            self.n_fluid_targets, self.targets, self.start, self.nbr, x, y, u, v, rho, self.mass,
-            self.vol, self.kind, self.wnx, self.wny, self.woff, self.rho_wall, self.u_wall, self.v_wall,
-            o.h, self.c,
-            o.rusanov_coefficient, self.hydro_x, self.hydro_y, self.boundary, self.wall_mode,
-            o.theta_max, o.consistency,
-            o.flow_index, o.yield_stress, o.regularization, o.viscosity_cap, self.momentum,
-            o.gradient_correction, self.per_x, self.per_y, self.lx, self.ly, self.fcache, self.drho, self.eta,
-            self.txx, self.txy, self.tyy, self.support)
+        pairs, walls = self.pairs, self.walls
+        rates.density_strain_pass(pairs, self.box, walls, self.model, x, y, u, v, rho, self.mass,
+                                  self.vol, self.fcache, self.drho, self.eta, self.txx, self.txy,
+                                  self.tyy, self.support)
         if self.staggered and dt_density > 0.0:
             integrate.advance_density(self.nf, self.kind, rho, self.drho, dt_density)
             self._wall_and_particle_terms(x, y, u, v, rho)
         t2 = time.perf_counter()
-        rates.momentum_pass(
-            self.n_fluid_targets, self.targets, self.start, self.nbr, self.fcache, x, y, u, v,
-            self.mass, self.irho, self.prho2, self.support, self.kind, self.wnx, self.wny, self.woff,
-            self.u_wall, self.v_wall, self.eta, self.txx, self.txy, self.tyy, o.h, self.c,
-            o.rho0, self.gx, self.gy, o.alpha, o.beta, self.momentum, self.boundary,
-            self.wall_mode, o.theta_max, o.mk_strength / o.mk_beta, self.per_x, self.per_y,
-            self.lx, self.ly, not self.implicit, WALL_IMPEDANCE[o.wall_impedance],
-            self.coef, self.wfac, self.pxx, self.pxy, self.pyy, self.ax, self.ay)
+        rates.momentum_pass(pairs, self.box, walls, self.model, x, y, u, v, self.mass, self.irho,
+                            self.prho2, self.support, self.eta, self.txx, self.txy, self.tyy,
+                            self.fcache, not self.implicit, self.operator, self.ax, self.ay)
         t3 = time.perf_counter()
         tm = self.timings
         tm["walls"] += t1 - t0
@@ -341,11 +352,9 @@ class Engine:
                             self.ay, self.drho, dt, not self.staggered, self.x, self.y)
         if o.wall_contact > 0.0:
             self.contact_acted[:] = 0
-            boundary.wall_contact(self.near_wall, self.targets, self.start, self.nbr,
-                                  self.kind, self.xs, self.ys, self.u, self.v, self.wnx,
-                                  self.wny, self.woff, o.wall_contact * o.dp, 0.5 * o.dp, dt,
-                                  self.per_x, self.per_y, self.lx, self.ly, self.x, self.y,
-                                  self.contact_acted)
+            boundary.wall_contact(self.near_wall, self.pairs, self.box, self.walls, self.xs,
+                                  self.ys, self.u, self.v, o.wall_contact * o.dp, 0.5 * o.dp,
+                                  dt, self.x, self.y, self.contact_acted)
             self.wall_contacts += int(self.contact_acted[:nf].sum())
         self.dt_prev = dt
         self._wrap(self.x, self.y)
