@@ -39,7 +39,8 @@ DIMENSIONLESS = {"material.flow_index", "geometry.slope", "geometry.gravity",  #
                  "numerics.cfl", "numerics.viscous_cfl", "numerics.force_cfl",
                  "numerics.density_band",
                  "numerics.viscous_tolerance",                  # a relative residual
-                 "numerics.wall_contact"}                       # in units of dp
+                 "numerics.wall_contact",                       # in units of dp
+                 "numerics.neighbour_skin"}                     # in units of 2h
 # how a run is executed, not what it computes: kept as is (run.checkpoint_interval is wall-clock
 # time, not simulated time)
 EXECUTION = {"run.checkpoint_interval"}

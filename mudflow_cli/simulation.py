@@ -53,7 +53,7 @@ def engine_options(case, flume) -> EngineOptions:
         outflow_x=flume.outflow_x, leak_box=flume.leak_box, density_band=num.density_band,
         viscous_scheme=num.viscous_scheme, viscous_tolerance=num.viscous_tolerance,
         wall_impedance=num.wall_impedance, density_update=num.density_update,
-        wall_contact=num.wall_contact)
+        wall_contact=num.wall_contact, skin=num.neighbour_skin)
 
 
 def _snapshot(engine: Engine) -> Snapshot:

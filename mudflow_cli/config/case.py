@@ -182,6 +182,10 @@ class NumericsSection(TomlModel):
     viscous_cfl: float = Field(0.125, gt=0, le=1, description="dt <= viscous_cfl rho h^2 / eta_max")
     force_cfl: float = Field(0.25, gt=0, le=1, description="dt <= force_cfl sqrt(h / |a|max)")
     wall_layers: int = Field(0, ge=0, description="0 = enough layers to fill the kernel support")
+    neighbour_skin: float = Field(
+        0.2, gt=0, le=1, description="Verlet skin, a fraction of the support 2h: the lists hold "
+        "the pairs within 2h (1 + skin), rebuilt when a particle has moved half the skin; speed "
+        "only (results change by round-off: the pairs are summed in another order)")
     density_band: float = Field(0.25, gt=0, lt=1, description="|rho/rho0 - 1| beyond which a run is unstable")
 
 
@@ -199,6 +203,9 @@ class RunSection(TomlModel):
 # (run.threads is reset to its default, run.checkpoint_interval dropped, so that the hashes
 # of cases written before the key existed did not change)
 _HASH_EXCLUDED_RUN_KEYS = ("checkpoint_interval",)
+# keys added after campaigns had been run: left out of the hash while at their default, so the
+# runs those campaigns finished keep their run ids (section, key)
+_HASH_OMITTED_AT_DEFAULT = (("numerics", "neighbour_skin"),)
 
 
 class OutputSection(TomlModel):
@@ -350,6 +357,11 @@ def case_sha256(case: CaseConfig) -> str:
 
 
 def _hash_toml(case: CaseConfig) -> str:
-    """case_to_toml without the execution-only keys of ``[run]`` (_HASH_EXCLUDED_RUN_KEYS)."""
-    return _dump_to_toml(case.model_dump(mode="python", exclude_none=True,
-                                         exclude={"run": set(_HASH_EXCLUDED_RUN_KEYS)}))
+    """case_to_toml without the execution-only keys of ``[run]`` (_HASH_EXCLUDED_RUN_KEYS) and
+    without the late keys still at their default (_HASH_OMITTED_AT_DEFAULT)."""
+    exclude = {"run": set(_HASH_EXCLUDED_RUN_KEYS)}
+    for section, key in _HASH_OMITTED_AT_DEFAULT:
+        table = getattr(case, section)
+        if getattr(table, key) == type(table).model_fields[key].default:
+            exclude.setdefault(section, set()).add(key)
+    return _dump_to_toml(case.model_dump(mode="python", exclude_none=True, exclude=exclude))
