@@ -389,6 +389,31 @@ def _version(dist: str) -> str:
         return "unknown"
 
 
+def run_table(ds: xr.Dataset) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of a merged dataset, one row per run in campaign order: run id, variant,
+    swept keys, status, steps, simulated and wall seconds, arrival time per gauge (s, "-" where
+    not reached), wall contacts (eq. W3). What `mudsph sweep` prints at the end."""
+    swept = [name for name in ds.coords
+             if ds[name].dims == ("run",) and "mudsph_key" in ds[name].attrs]
+    names = ds["gauge_name"] if "gauge_name" in ds.variables else ds["gauge"]   # on disk: CF labels
+    gauges = [str(g) for g in names.values]
+    header = (["run", "variant"] + swept
+              + ["status", "steps", "t (s)", "wall (s)"] + [f"{g} (s)" for g in gauges]
+              + ["W3 contacts"])
+    rows = []
+    for i in range(ds.sizes["run"]):
+        arrivals = ds["arrival_time"].values[i]
+        rows.append([str(ds["run_id"].values[i])[:8], str(ds["variant"].values[i])]
+                    + [f"{ds[name].values[i]:g}" if np.issubdtype(ds[name].dtype, np.number)
+                       else str(ds[name].values[i]) for name in swept]
+                    + [str(ds["status"].values[i]), f"{int(ds['steps'].values[i])}",
+                       f"{float(ds['simulated_time_s'].values[i]):.3f}",
+                       f"{float(ds['wall_time_s'].values[i]):.0f}"]
+                    + [f"{a:.3f}" if np.isfinite(a) else "-" for a in arrivals]
+                    + [f"{int(ds['wall_contacts'].values[i])}"])
+    return header, rows
+
+
 def summarize(ds: xr.Dataset) -> dict[str, int]:
     """Count of runs per status in a merged dataset."""
     values, counts = np.unique(ds["status"].values.astype(str), return_counts=True)
@@ -396,4 +421,4 @@ def summarize(ds: xr.Dataset) -> dict[str, int]:
 
 
 __all__ = ["default_runs_dir", "run_dir", "run_state", "prepare_run_dir", "pending_runs",
-           "execute_run", "run_many", "merge_campaign", "summarize", "RunOutcome"]
+           "execute_run", "run_many", "merge_campaign", "run_table", "summarize", "RunOutcome"]

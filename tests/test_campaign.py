@@ -495,6 +495,31 @@ def test_sweep_merges_runs_with_swept_coordinates(tmp_path, fake_runner):
                                0.1 * (1 + 2.45 / 24.7))
 
 
+def test_the_run_table_shows_every_run_as_merged(tmp_path, fake_runner, capsys):
+    """What `sweep` prints at the end: one row per run, in campaign order, with its swept
+    values, status, steps and arrival times as in the merged file."""
+    from mudflow_cli.campaign import run_table
+
+    fake_runner(unstable_for={load_campaign(write_campaign(tmp_path, HB)).runs[2].run_id})
+    path = write_campaign(tmp_path, HB)
+    out = tmp_path / "hb.nc"
+    assert run_sweep(path, output=out, quiet=False) == 1         # one run unstable
+    ds = xr.load_dataset(out)
+    header, rows = run_table(ds)
+    assert header[:4] == ["run", "variant", "yield_stress", "consistency"]
+    assert header[-4:] == ["G1 (s)", "G2 (s)", "G3 (s)", "W3 contacts"]
+    assert len(rows) == 6
+    for i, row in enumerate(rows):
+        assert row[0] == str(ds["run_id"].values[i])[:8]
+        assert float(row[2]) == ds["yield_stress"].values[i]
+        assert row[4] == ds["status"].values[i] and int(row[5]) == ds["steps"].values[i]
+        for k in range(3):
+            assert float(row[8 + k]) == pytest.approx(ds["arrival_time"].values[i, k], abs=5e-4)
+    assert rows[2][4] == "unstable"
+    printed = capsys.readouterr().err
+    assert all(row[0] in printed for row in rows)
+
+
 def test_merge_with_variants_and_moved_gauges(tmp_path, fake_runner):
     fake_runner()
     path = write_campaign(tmp_path, GRID_AND_VARIANTS)

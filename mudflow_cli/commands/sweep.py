@@ -75,6 +75,7 @@ def sweep(
     history = history_line(shlex.join(argv))
     ds = camp.merge_campaign(cfg, rdir, history=history)
     write_netcdf_atomic(ds, out)
+    _print_runs(err, ds)
     counts = camp.summarize(ds)
     bad = len(cfg.runs) - counts.get("ok", 0)
     err.print(f"{cfg.name}: {counts.get('ok', 0)} ok, {bad} not ok, "
@@ -133,6 +134,18 @@ def execute_campaign(cfg, rdir: Path, *, workers: int, backend: str = "loky",
         Console(stderr=True, markup=False, soft_wrap=True).print(f"interrupted: {done}/{len(cfg.runs)} runs finished in {rdir}; "
                                    "run the same command again to finish the rest")
         raise typer.Exit(130) from None
+
+
+def _print_runs(err: Console, ds) -> None:
+    """The campaign's runs as a plain aligned table (campaign.run_table) on the progress
+    console: never cut to the terminal's width, so a log keeps every column."""
+    from mudflow_cli import campaign as camp
+
+    header, rows = camp.run_table(ds)
+    widths = [max(len(r[k]) for r in [header] + rows) for k in range(len(header))]
+    for r in [header] + rows:
+        err.print("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip(), crop=False,
+                  overflow="ignore")
 
 
 def _weight(run) -> float:
