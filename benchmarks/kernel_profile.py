@@ -1,0 +1,100 @@
+"""Where a step's time goes in the flowing state: wall milliseconds per step of every engine
+kernel (Sim 10, or any case), with the list rebuild rate, list entries per particle and the
+viscous iterations per step.
+
+    python benchmarks/kernel_profile.py                        # dp = 2.9 mm, t = 0.5-0.6 s
+    python benchmarks/kernel_profile.py --dp 0.004 --set numerics.momentum=cleary
+
+The flow is advanced to --start first (the mud flowing, the front past G1), then every kernel
+the engine calls is timed over --start..--end on one thread. Each kernel is wrapped by a Python
+timer, which adds about a microsecond per call: the shares are right, the sum is a little
+above an unwrapped run's (benchmarks/engine_throughput.py gives that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import time
+from pathlib import Path
+
+import numba
+
+from mudflow_cli.config.case import load_case
+from mudflow_cli.engine import Engine, boundary, cells, integrate, rates
+from mudflow_cli.engine import implicit_viscosity as iv
+from mudflow_cli.geometry import build_particles
+from mudflow_cli.simulation import engine_options
+
+ROOT = Path(__file__).resolve().parents[1]
+KERNELS = {
+    rates: ["density_strain_pass", "momentum_pass", "particle_terms"],
+    boundary: ["wall_pressure_pass", "wall_contact", "fluid_targets_near_walls"],
+    integrate: ["predictor", "corrector", "max_displacement2", "outflow_and_check", "time_step",
+                "advance_density", "implicit_rhs", "add_viscous"],
+    cells: ["build_neighbour_lists"],
+    iv: ["apply_pair_operator", "adami_wall_velocity", "stress_of", "stress_divergence",
+         "gradient_inverse", "cg_start", "cg_op_dot", "cg_update", "xpby2", "combine", "mdot",
+         "residual_op", "op_from", "precondition", "axpy2"],
+}
+
+
+def instrument(seconds: collections.Counter, calls: collections.Counter) -> None:
+    """Replace every kernel of KERNELS by a timed wrapper (module attribute: what the engine calls)."""
+    def timed(fn, name):
+        def wrapper(*args):
+            t0 = time.perf_counter()
+            out = fn(*args)
+            seconds[name] += time.perf_counter() - t0
+            calls[name] += 1
+            return out
+        return wrapper
+    for module, names in KERNELS.items():
+        for name in names:
+            setattr(module, name, timed(getattr(module, name), name))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default=str(ROOT / "configs" / "laigle-coussot.toml"))
+    ap.add_argument("--dp", type=float, default=0.0029)
+    ap.add_argument("--start", type=float, default=0.5)
+    ap.add_argument("--end", type=float, default=0.6)
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE case override")
+    args = ap.parse_args()
+    numba.set_num_threads(1)
+    case = load_case(args.case, [f"numerics.dp={args.dp}"] + args.set)
+    particles, flume = build_particles(case)
+    engine = Engine(particles, engine_options(case, flume))
+    while engine.time < args.start:
+        if not engine.step(engine.next_dt().dt):
+            raise SystemExit(engine.status_reason)
+    seconds, calls = collections.Counter(), collections.Counter()
+    instrument(seconds, calls)
+    steps0, it0, rb0 = engine.steps, engine.viscous_iterations, engine.rebuilds
+    live_steps = 0
+    t0 = time.perf_counter()
+    while engine.time < args.end:
+        live_steps += engine.n_fluid_targets
+        if not engine.step(engine.next_dt().dt):
+            raise SystemExit(engine.status_reason)
+    wall = time.perf_counter() - t0
+    steps = engine.steps - steps0
+    nft = engine.n_fluid_targets
+    walls = engine.targets.size - nft
+    print(f"{case.case.name}, dp = {args.dp} m, t = {args.start}-{args.end} s: {nft} fluid and "
+          f"{walls} wall targets, {steps} steps, {1e3 * wall / steps:.2f} ms/step, "
+          f"{live_steps / wall / 1e6:.3f} M fluid-particle-steps/s; list rebuilt every "
+          f"{steps / max(1, engine.rebuilds - rb0):.1f} steps, "
+          f"{engine.start[nft] / max(nft, 1):.1f} entries per fluid and "
+          f"{(engine.start[-1] - engine.start[nft]) / max(walls, 1):.1f} per wall target, "
+          f"{(engine.viscous_iterations - it0) / steps:.2f} viscous iterations per step")
+    for name, s in seconds.most_common():
+        print(f"  {name:26s} {1e3 * s / steps:7.3f} ms/step {100 * s / wall:5.1f} %   "
+              f"{calls[name] / steps:.2f} calls/step")
+    rest = wall - sum(seconds.values())
+    print(f"  {'Python and the rest':26s} {1e3 * rest / steps:7.3f} ms/step {100 * rest / wall:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
