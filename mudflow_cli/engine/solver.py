@@ -272,6 +272,7 @@ class Engine:
 
     @property
     def walls(self) -> Walls:
+        """Kinds, wall lines and the wall pass's output (pressure, density, mirrored velocity)."""
         return Walls(self.kind, self.wnx, self.wny, self.woff, self.p_wall, self.rho_wall,
                      self.u_wall, self.v_wall)
 
