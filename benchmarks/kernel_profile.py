@@ -20,11 +20,10 @@ from pathlib import Path
 
 import numba
 
+from engine_throughput import flowing_state      # benchmarks/ is on sys.path when run as a script
 from mudflow_cli.config.case import load_case
-from mudflow_cli.engine import Engine, boundary, cells, integrate, rates
+from mudflow_cli.engine import boundary, cells, integrate, rates
 from mudflow_cli.engine import implicit_viscosity as iv
-from mudflow_cli.geometry import build_particles
-from mudflow_cli.simulation import engine_options
 
 ROOT = Path(__file__).resolve().parents[1]
 KERNELS = {
@@ -64,11 +63,7 @@ def main():
     args = ap.parse_args()
     numba.set_num_threads(1)
     case = load_case(args.case, [f"numerics.dp={args.dp}"] + args.set)
-    particles, flume = build_particles(case)
-    engine = Engine(particles, engine_options(case, flume))
-    while engine.time < args.start:
-        if not engine.step(engine.next_dt().dt):
-            raise SystemExit(engine.status_reason)
+    engine, _ = flowing_state(case, args.start)
     seconds, calls = collections.Counter(), collections.Counter()
     instrument(seconds, calls)
     steps0, it0, rb0 = engine.steps, engine.viscous_iterations, engine.rebuilds

@@ -80,11 +80,11 @@ def test_sweep_starts_the_dearest_runs_first():
     2.9 mm runs at M = 0.2 and the 3 mm Sim 0 last (file order among equals)."""
     from pathlib import Path
 
-    from mudflow_cli.commands.sweep import _weight
+    from mudflow_cli.commands.sweep import _weight, longest_first
     from mudflow_cli.config.campaign import load_campaign
 
     cfg = load_campaign(Path(__file__).parents[1] / "campaigns" / "table2.toml")
-    ordered = sorted(cfg.runs, key=lambda r: -_weight(r))
+    ordered = longest_first(cfg.runs)
     assert (ordered[0].case.numerics.dp, ordered[0].case.numerics.mach) == (0.002, 0.03)
     last = [r.variant for r in ordered[-7:]]          # Sim 0: dp = 3 mm, the lightest
     assert last == ["sim01", "sim02", "sim03", "sim05", "sim09", "sim10", "sim00"]

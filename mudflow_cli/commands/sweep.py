@@ -113,9 +113,7 @@ def execute_campaign(cfg, rdir: Path, *, workers: int, backend: str = "loky",
 
     err = err if err is not None else Console(stderr=True, markup=False, highlight=False,
                                               soft_wrap=True)
-    # longest first (LPT): the dearest runs start at once, so no worker is left with one at
-    # the end; the order changes no result (each run is independent, merged in campaign order)
-    todo = sorted(camp.pending_runs(cfg, rdir), key=lambda r: -_weight(r))
+    todo = longest_first(camp.pending_runs(cfg, rdir))
     resumed = sum(camp.run_state(rdir, r) == "resume" for r in todo)
     err.print(f"{cfg.name}: {len(cfg.runs)} runs, {len(cfg.runs) - len(todo)} already done, "
               f"{len(todo)} to run ({backend})" + (f", {resumed} from a checkpoint" if resumed else "")
@@ -146,6 +144,13 @@ def _print_runs(err: Console, ds) -> None:
     for r in [header] + rows:
         err.print("  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip(), crop=False,
                   overflow="ignore")
+
+
+def longest_first(runs: list) -> list:
+    """The runs dearest first (LPT order, eta.run_weight; file order among equals): the long
+    runs start at once, so no worker is left with one at the end. The order changes no result
+    (each run is independent, merged in campaign order)."""
+    return sorted(runs, key=lambda r: -_weight(r))
 
 
 def _weight(run) -> float:
