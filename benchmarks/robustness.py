@@ -13,7 +13,8 @@ not its dp). Checked on every run: status ok, which means no live particle more 
 the bed or behind a wall and no density outside the band at any step (the engine stops a run as
 unstable otherwise), no blow-up and no failed viscous solve. Fluid mass is carried by
 particles of fixed mass, so it is conserved exactly; the only sink, removal at the open end, is
-counted (removed). Prints one line per case and a summary.
+counted (removed). Runs the dearest cases first (by Mach number, as `mudsph sweep` does) and
+prints one line per case as it finishes, then a summary.
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def run_case(base: Path, overrides: dict, dp: float, end_time: float) -> dict:
     case = load_case(base, over)
     t0 = time.perf_counter()
     rec = simulate(case, threads=1)
-    return {"name": case.case.name, "status": rec.status, "reason": rec.status_reason,
+    return {"overrides": overrides, "name": case.case.name, "status": rec.status,
+            "reason": rec.status_reason,
             "steps": rec.steps, "t": rec.simulated_time, "wall": time.perf_counter() - t0,
             "fluid": rec.fluid_particles, "removed": rec.outflow_particles,
             "scheme": case.numerics.viscous_scheme, "contacts": rec.wall_contacts,
@@ -77,13 +79,19 @@ def main():
     ap.add_argument("--first", type=int, default=0, help="skip the design's cases before this one")
     args = ap.parse_args()
     from joblib import Parallel, delayed
+    sys.path.insert(0, str(ROOT))
+    from mudflow_cli.eta import run_weight
     base = ROOT / "configs" / "laigle-coussot.toml"
     cases = design(args.cases)[args.first:]
     t0 = time.perf_counter()
-    results = Parallel(n_jobs=args.workers, return_as="generator")(
-        delayed(run_case)(base, c, args.dp, args.end_time) for c in cases)
+    # dearest first (the variant's Mach number; as `mudsph sweep` orders a campaign), printed as
+    # each finishes
+    order = sorted(cases, key=lambda c: -run_weight(args.dp, c.get("numerics.mach", 0.2)))
+    results = Parallel(n_jobs=args.workers, return_as="generator_unordered")(
+        delayed(run_case)(base, c, args.dp, args.end_time) for c in order)
     bad = 0
-    for c, r in zip(cases, results):                  # printed as each finishes, in order
+    for r in results:
+        c = r["overrides"]
         ok = r["status"] == "ok"
         bad += not ok
         print(f"{r['name']:22s} {r['status']:8s} tau_c {c['material.yield_stress']:5.1f} "
