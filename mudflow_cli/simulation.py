@@ -22,6 +22,8 @@ import numpy as np
 
 from mudflow_cli.threads import configure as threading_layer
 from mudflow_cli.engine import Engine, EngineOptions
+from mudflow_cli.engine.integrate import DENSITY
+from mudflow_cli.engine.solver import STATUS_TEXT
 from mudflow_cli.eta import expected_end_time, recent_front_speed
 from mudflow_cli.front import FRONT_SPACING, front_position, front_velocity
 from mudflow_cli.gauges import GaugeRecorder, gauge_depths
@@ -54,6 +56,21 @@ def engine_options(case, flume) -> EngineOptions:
         viscous_scheme=num.viscous_scheme, viscous_tolerance=num.viscous_tolerance,
         wall_impedance=num.wall_impedance, density_update=num.density_update,
         wall_contact=num.wall_contact, skin=num.neighbour_skin)
+
+
+def _undamped_hint(case, engine: Engine) -> str:
+    """What to add to an unstable run's reason when its density ran away in a case that has
+    nothing to damp particle-scale compression noise: eq. 5 (a deviatoric stress, no bulk term)
+    with eq. 3 alone and no artificial viscosity (eq. 8), i.e. Model-0 as printed
+    (docs/equations.md, "Monaghan–Kajtar boundary forces"). Empty otherwise."""
+    n = case.numerics
+    av = n.artificial_viscosity
+    if (not engine.status_reason.startswith(STATUS_TEXT[DENSITY]) or n.momentum != "stress"
+            or n.density_diffusion != "none" or av.alpha > 0.0 or av.beta > 0.0):
+        return ""
+    return ("; nothing in this case damps particle-scale density noise (eq. 5 has no bulk term, "
+            'density_diffusion = "none", no artificial viscosity): see docs/equations.md, '
+            '"Monaghan–Kajtar boundary forces (Model-0)"')
 
 
 def _snapshot(engine: Engine) -> Snapshot:
@@ -241,7 +258,8 @@ def _simulate(case, threads, progress, stop, checkpoint, resume) -> RunRecord:
                 break
             loop.dt_min, loop.dt_max = min(loop.dt_min, info.dt), max(loop.dt_max, info.dt)
             if not engine.step(dt):
-                status, reason = engine.status, engine.status_reason
+                status, reason = engine.status, engine.status_reason + _undamped_hint(case,
+                                                                                     engine)
                 break
             if progress is not None and time.perf_counter() - last_report > 0.2:
                 last_report = time.perf_counter()
