@@ -16,7 +16,11 @@ positional arguments (where order bugs hide).
   and the renormalised velocity gradient switch. Built once per engine (`model_of`).
 - `Operator`: the implicit viscous operator of eq. I1 frozen for one step
   (implicit_viscosity.py): per pair s_ij (coef) and the wall factor 1 + theta' (wfac), per
-  particle the 2 x 2 diagonal block of -A (pxx, pxy, pyy).
+  particle the 2 x 2 diagonal block of -A (pxx, pxy, pyy); and the same pairs packed, the
+  ones with s_ij != 0 only, in list order: target t's are slots start[t]:nz_end[t] of nz_nbr,
+  nz_coef, nz_wfac (about 70 % of the list in a flowing layer: the rest lie in the Verlet skin,
+  beyond the kernel's support). Applying A over the packed pairs sums the same terms in the
+  same order, so it gives the same bits without a branch per list entry.
 """
 
 from collections import namedtuple
@@ -32,7 +36,8 @@ Model = namedtuple("Model", [
     "momentum", "correct_gradient",
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
 ])
-Operator = namedtuple("Operator", ["coef", "wfac", "pxx", "pxy", "pyy"])
+Operator = namedtuple("Operator", ["coef", "wfac", "pxx", "pxy", "pyy",
+                                   "nz_end", "nz_nbr", "nz_coef", "nz_wfac"])
 
 
 def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n_index, tau_c,

@@ -88,22 +88,21 @@ def adami_wall_velocity(pairs, box, h, x, y, wx, wy, u_wall, v_wall):
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def apply_pair_operator(pairs, box, op, kind, x, y, wx, wy, u_wall, v_wall, momentum, adami, mk,
                         ox, oy):
-    """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2], `op` the frozen operator (groups.Operator); with
-    `mk` the wall pairs are Monaghan–Kajtar boundary particles at rest, in the eq. 6 form
-    whatever the momentum form (as rates.py)."""
-    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2], `op` the frozen operator (groups.Operator),
+    summed over its packed pairs (s_ij != 0, list order); with `mk` the wall pairs are
+    Monaghan–Kajtar boundary particles at rest, in the eq. 6 form whatever the momentum form
+    (as rates.py)."""
+    targets, start, n_fluid_targets = pairs.targets, pairs.start, pairs.n_fluid
     per_x, per_y, lx, ly = box
-    coef, wfac = op.coef, op.wfac
+    nz_end, nbr, coef, wfac = op.nz_end, op.nz_nbr, op.nz_coef, op.nz_wfac
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
         wyi = wy[i]
         axi = 0.0
         ayi = 0.0
-        for k in range(start[t], start[t + 1]):
+        for k in range(start[t], nz_end[t]):
             s = coef[k]
-            if s == 0.0:
-                continue
             j = nbr[k]
             if kind[j] == WALL:
                 if mk:

@@ -174,14 +174,18 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     fluid particle. Without `viscous` the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar
     friction) are left out, for the implicit viscous step (implicit_viscosity.py), whose frozen
     operator `op` (groups.Operator: pair coefficients s_ij, wall factors 1 + theta', diagonal
-    blocks of -A) is written instead, from the same pair quantities. With model.impedance a
+    blocks of -A, and the pairs with s_ij != 0 packed in list order) is written instead, from
+    the same pair quantities. With model.impedance a
     Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
     fluid particle approaching the wall to its pressure (boundary.py, eq. W2)."""
     targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
     per_x, per_y, lx, ly = box
     kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
     u_wall, v_wall = walls.u, walls.v
-    coef, wfac, pxx, pxy, pyy = op
+    # unpacked as a tuple, and nz_end written unconditionally below: with `op.nz_end` or with
+    # the store under `if not viscous`, Numba 0.68.1 lost the nz_end store in this prange
+    # (the packed operator came out empty; test_operator_equals_the_explicit_viscous_term)
+    coef, wfac, pxx, pxy, pyy, nz_end, nz_nbr, nz_coef, nz_wfac = op
     h = model.h
     c = model.c
     rho0 = model.rho0
@@ -214,6 +218,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
         dxx = 0.0                       # implicit: diagonal block of -A
         dxy = 0.0
         dyy = 0.0
+        nz = start[t]                   # implicit: next slot of the packed pairs
         for k in range(start[t], start[t + 1]):
             f = fcache[k]
             j = nbr[k]
@@ -245,6 +250,11 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                                                          f, dx, dy, r2, eps_visc, 1.0)
                         coef[k] = s
                         wfac[k] = 1.0
+                        if s != 0.0:
+                            nz_nbr[nz] = j
+                            nz_coef[nz] = s
+                            nz_wfac[nz] = 1.0
+                            nz += 1
                         dxx += qxx
                         dyy += qyy
                     continue
@@ -294,6 +304,11 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                 coef[k] = s
                 if wall and wall_mode != WALL_ADAMI:
                     wfac[k] = fac
+                if s != 0.0:
+                    nz_nbr[nz] = j
+                    nz_coef[nz] = s
+                    nz_wfac[nz] = wfac[k]
+                    nz += 1
                 dxx += qxx
                 dxy += qxy
                 dyy += qyy
@@ -315,6 +330,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                 ayi += fy
         ax[i] = axi
         ay[i] = ayi
+        nz_end[t] = nz          # = start[t] with `viscous` (nothing packed)
         if not viscous:
             pxx[i] = dxx
             pxy[i] = dxy

@@ -258,11 +258,19 @@ class Engine:
         npair = self.nbr.size if self.implicit else 0
         self.coef = np.zeros(npair)                  # implicit: s_ij and wall factors per pair
         self.wfac = np.zeros(npair)
+        self._allocate_packed_pairs()
         self.xb[:] = x
         self.yb[:] = y
         self.rebuilds += 1
         self._lists_valid = True
         self.timings["neighbours"] += time.perf_counter() - t0
+
+    def _allocate_packed_pairs(self) -> None:
+        """Room for the operator's packed pairs (groups.Operator), sized by the lists. They are
+        rewritten by every momentum pass before use, so they are not part of state()."""
+        npair = self.coef.size
+        self._packed = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
+                        np.zeros(npair), np.zeros(npair))
 
     # -- kernel argument groups (groups.py): views of the engine's arrays, built per call
     @property
@@ -279,7 +287,7 @@ class Engine:
     @property
     def operator(self) -> Operator:
         """The implicit viscous operator frozen by the last momentum pass (eq. I1)."""
-        return Operator(self.coef, self.wfac, self.pxx, self.pxy, self.pyy)
+        return Operator(self.coef, self.wfac, self.pxx, self.pxy, self.pyy, *self._packed)
 
     # -- one force evaluation ---------------------------------------------------------------
     def _wall_and_particle_terms(self, x, y, u, v, rho):
@@ -439,6 +447,7 @@ class Engine:
                 setattr(self, name, np.ascontiguousarray(saved).copy())
         for name in self._STATE_SCALARS:
             setattr(self, name, np.asarray(state[name]).item())
+        self._allocate_packed_pairs()                      # sized by the restored lists
 
     # -- read-outs ----------------------------------------------------------------------------
     @property
