@@ -201,6 +201,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     impedance = model.impedance
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
+    full = (not viscous) and momentum == STRESS  # coef, wfac per list entry: eq. 5's kernels
     for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
@@ -223,7 +224,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
             f = fcache[k]
             j = nbr[k]
             wall = kind[j] == WALL
-            if not viscous:
+            if full:
                 coef[k] = 0.0
                 wfac[k] = 0.0
             if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
@@ -248,8 +249,9 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                     elif f != 0.0:
                         s, qxx, qxy, qyy = implicit_pair(False, mj, etai, etai, iri, 1.0 / rho0,
                                                          f, dx, dy, r2, eps_visc, 1.0)
-                        coef[k] = s
-                        wfac[k] = 1.0
+                        if full:
+                            coef[k] = s
+                            wfac[k] = 1.0
                         if s != 0.0:
                             nz_nbr[nz] = j
                             nz_coef[nz] = s
@@ -301,13 +303,14 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                                       xi, yi)
                 s, qxx, qxy, qyy = implicit_pair(momentum == CLEARY, mj, etai, etaj, iri, irj,
                                                  f, dx, dy, r2, eps_visc, fac)
-                coef[k] = s
-                if wall and wall_mode != WALL_ADAMI:
-                    wfac[k] = fac
+                wf = fac if wall and wall_mode != WALL_ADAMI else 0.0
+                if full:
+                    coef[k] = s
+                    wfac[k] = wf
                 if s != 0.0:
                     nz_nbr[nz] = j
                     nz_coef[nz] = s
-                    nz_wfac[nz] = wfac[k]
+                    nz_wfac[nz] = wf
                     nz += 1
                 dxx += qxx
                 dxy += qxy

@@ -255,9 +255,9 @@ class Engine:
         boundary.fluid_targets_near_walls(self.n_fluid_targets, self.start, self.nbr, self.kind,
                                           mask)
         self.near_wall = np.flatnonzero(mask).astype(np.int64)   # eq. W3 candidates
-        npair = self.nbr.size if self.implicit else 0
-        self.coef = np.zeros(npair)                  # implicit: s_ij and wall factors per pair
-        self.wfac = np.zeros(npair)
+        npair = self.nbr.size if self.implicit and self.momentum == momentum.STRESS else 0
+        self.coef = np.zeros(npair)                  # eq. 5 implicit: s_ij and wall factors
+        self.wfac = np.zeros(npair)                  # per list entry (its operator kernels)
         self._allocate_packed_pairs()
         self.xb[:] = x
         self.yb[:] = y
@@ -268,7 +268,7 @@ class Engine:
     def _allocate_packed_pairs(self) -> None:
         """Room for the operator's packed pairs (groups.Operator), sized by the lists. They are
         rewritten by every momentum pass before use, so they are not part of state()."""
-        npair = self.coef.size
+        npair = self.nbr.size if self.implicit else 0
         self._packed = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
                         np.zeros(npair), np.zeros(npair))
 
