@@ -1,11 +1,15 @@
 """The Verlet skin (numerics.neighbour_skin) changes how the pairs are found, not the physics:
 two skins give the same run to round-off, and the key stays out of the run id at its default
-(runs finished before the key existed keep their ids)."""
+(runs finished before the key existed keep their ids). Pass 1 packs the list entries inside the
+kernel support (groups.Near), over which the later pair loops run: exactly those, in list order.
+"""
 
 import numpy as np
+import pytest
 
 from mudflow_cli.config.case import case_sha256, load_case
 from mudflow_cli.engine import Engine
+from mudflow_cli.engine.kernel import kernel_f
 from mudflow_cli.geometry import build_particles
 from mudflow_cli.simulation import engine_options
 from sph_cases import tiny_flume_toml
@@ -41,3 +45,32 @@ def test_skin_is_in_the_run_id_only_when_set(tmp_path):
     absent = case_sha256(load_case(path))
     assert case_sha256(load_case(path, ["numerics.neighbour_skin=0.2"])) == absent
     assert case_sha256(load_case(path, ["numerics.neighbour_skin=0.3"])) != absent
+
+
+@pytest.mark.parametrize("boundary", ["morris", "monaghan"])
+def test_near_pairs_are_the_list_entries_inside_the_support(tmp_path, boundary):
+    """After a force evaluation in the flowing state, target t's packed pairs are its list
+    entries with r < 2h, in list order, each with F(r) of kernel.py. (An array unpacked from a
+    tuple argument lost its store in Numba 0.68.1, which left every packed list empty.)"""
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flume_toml(dp=DP, end_time=0.3))
+    case = load_case(path, [f"numerics.boundary={boundary}"])
+    parts, flume = build_particles(case)
+    e = Engine(parts, engine_options(case, flume))
+    while e.time < 0.1:
+        assert e.step(e.next_dt().dt)
+    end, nbr, f = e.near
+    x, y, h = e.xs, e.ys, e.o.h                   # the state of the last force evaluation
+    skipped = 0
+    for t in range(e.n_fluid_targets):
+        i, k0, k1 = e.targets[t], e.start[t], e.start[t + 1]
+        js = e.nbr[k0:k1]
+        r = np.hypot(x[i] - x[js], y[i] - y[js])
+        inside = js[r * r < 4.0 * h * h]
+        assert np.array_equal(nbr[k0:end[t]], inside)
+        rin = r[r * r < 4.0 * h * h]
+        fmax = abs(kernel_f(0.0, h))              # near 2h F is tiny: an absolute tolerance
+        assert np.allclose(f[k0:end[t]], [kernel_f(q, h) for q in rin], rtol=0.0,
+                           atol=1e-12 * fmax)
+        skipped += js.size - inside.size
+    assert skipped > 0                            # the skin held entries to leave out

@@ -14,13 +14,16 @@ positional arguments (where order bugs hide).
   cap), the momentum form (momentum.STRESS | CLEARY | MORRIS), the walls (rates.BOUNDARY_*,
   boundary.WALL_*, theta_max of eq. 10, Monaghan–Kajtar K/beta, the wall impedance of eq. W2)
   and the renormalised velocity gradient switch. Built once per engine (`model_of`).
+- `Near`: the list entries inside the kernel support (r < 2h), packed by pass 1 in list order
+  with their F_ij: target t's are slots start[t]:end[t] of nbr and f (about 70 % of the list
+  in a flowing layer: the rest lie in the Verlet skin). Every later pair loop of the force
+  evaluation runs over them: it sums the same terms in the same order as over the whole list,
+  so it gives the same bits without the unpredictable branch per entry that skipped the skin.
 - `Operator`: the implicit viscous operator of eq. I1 frozen for one step
-  (implicit_viscosity.py): per pair s_ij (coef) and the wall factor 1 + theta' (wfac), per
-  particle the 2 x 2 diagonal block of -A (pxx, pxy, pyy); and the same pairs packed, the
-  ones with s_ij != 0 only, in list order: target t's are slots start[t]:nz_end[t] of nz_nbr,
-  nz_coef, nz_wfac (about 70 % of the list in a flowing layer: the rest lie in the Verlet skin,
-  beyond the kernel's support). Applying A over the packed pairs sums the same terms in the
-  same order, so it gives the same bits without a branch per list entry.
+  (implicit_viscosity.py): for eq. 5, per `Near` slot s_ij (coef) and the wall factor
+  1 + theta' (wfac); per particle the 2 x 2 diagonal block of -A (pxx, pxy, pyy); and the
+  pairs with s_ij != 0 packed in list order: target t's are slots start[t]:nz_end[t] of nz_nbr,
+  nz_coef, nz_wfac.
 """
 
 from collections import namedtuple
@@ -36,6 +39,7 @@ Model = namedtuple("Model", [
     "momentum", "correct_gradient",
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
 ])
+Near = namedtuple("Near", ["end", "nbr", "f"])
 Operator = namedtuple("Operator", ["coef", "wfac", "pxx", "pxy", "pyy",
                                    "nz_end", "nz_nbr", "nz_coef", "nz_wfac"])
 

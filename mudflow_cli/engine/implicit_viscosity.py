@@ -137,19 +137,20 @@ def apply_pair_operator(pairs, box, op, kind, x, y, wx, wy, u_wall, v_wall, mome
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def gradient_inverse(pairs, box, kind, fcache, x, y, vol, mk, correct, mixx, mixy, miyy):
+def gradient_inverse(pairs, box, kind, near, x, y, vol, mk, correct, mixx, mixy, miyy):
     """M_i^-1 of the renormalised velocity gradient (rates.density_strain_pass), frozen for
     eq. 5; the identity where the correction is off or det M <= 0.05. Monaghan–Kajtar boundary
-    particles (`mk`) take no part, as in pass 1."""
-    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    particles (`mk`) take no part, as in pass 1. Over the pairs of `near` (groups.Near)."""
+    targets, start, n_fluid_targets = pairs.targets, pairs.start, pairs.n_fluid
+    near_end, nbr, fk = near
     per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
         mxx = 0.0
         mxy = 0.0
         myy = 0.0
-        for k in range(start[t], start[t + 1]):
-            f = fcache[k]
+        for k in range(start[t], near_end[t]):
+            f = fk[k]
             if f == 0.0:
                 continue
             j = nbr[k]
@@ -174,11 +175,13 @@ def gradient_inverse(pairs, box, kind, fcache, x, y, vol, mk, correct, mixx, mix
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def stress_of(pairs, box, kind, fcache, wfac, x, y, vol, wx, wy, u_wall, v_wall, adami, mk, eta,
+def stress_of(pairs, box, kind, near, wfac, x, y, vol, wx, wy, u_wall, v_wall, adami, mk, eta,
               mixx, mixy, miyy, txx, txy, tyy):
     """tau = 2 eta D'(L(w)) with L(w) the gradient of pass 1 (Morris walls at w_b; Monaghan–Kajtar
-    boundary particles, `mk`, take no part in L, as in pass 1), M^-1 frozen."""
-    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    boundary particles, `mk`, take no part in L, as in pass 1), M^-1 frozen. Over the pairs of
+    `near` (groups.Near); wfac per `near` slot."""
+    targets, start, n_fluid_targets = pairs.targets, pairs.start, pairs.n_fluid
+    near_end, nbr, fk = near
     per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
@@ -188,8 +191,8 @@ def stress_of(pairs, box, kind, fcache, wfac, x, y, vol, wx, wy, u_wall, v_wall,
         lxy = 0.0
         lyx = 0.0
         lyy = 0.0
-        for k in range(start[t], start[t + 1]):
-            f = fcache[k]
+        for k in range(start[t], near_end[t]):
+            f = fk[k]
             if f == 0.0:
                 continue
             j = nbr[k]
@@ -226,20 +229,22 @@ def stress_of(pairs, box, kind, fcache, wfac, x, y, vol, wx, wy, u_wall, v_wall,
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def stress_divergence(pairs, box, kind, fcache, x, y, mass, irho, txx, txy, tyy, mk, coef, wx, wy,
+def stress_divergence(pairs, box, kind, near, x, y, mass, irho, txx, txy, tyy, mk, coef, wx, wy,
                       ox, oy):
     """eq. 5 deviatoric term, a_i = sum_j m_j F (tau_i/rho_i^2 + tau_j/rho_j^2) . r_ij; a Morris
     wall particle shows the fluid particle's stress, a Monaghan–Kajtar one (`mk`) adds the
-    eq. 6 friction coef w_i instead (as in rates.momentum_pass)."""
-    targets, start, nbr, n_fluid_targets = pairs.targets, pairs.start, pairs.nbr, pairs.n_fluid
+    eq. 6 friction coef w_i instead (as in rates.momentum_pass). Over the pairs of `near`
+    (groups.Near); coef per `near` slot."""
+    targets, start, n_fluid_targets = pairs.targets, pairs.start, pairs.n_fluid
+    near_end, nbr, fk = near
     per_x, per_y, lx, ly = box
     for t in prange(n_fluid_targets):
         i = targets[t]
         ai = irho[i] * irho[i]
         axi = 0.0
         ayi = 0.0
-        for k in range(start[t], start[t + 1]):
-            f = fcache[k]
+        for k in range(start[t], near_end[t]):
+            f = fk[k]
             if f == 0.0:
                 continue
             j = nbr[k]
@@ -474,7 +479,7 @@ class ViscousSolver:
         self._mk = e.boundary != MORRIS_BOUNDARY
         self.pxx, self.pxy, self.pyy = e.pxx, e.pxy, e.pyy
         if e.momentum == STRESS:
-            gradient_inverse(e.pairs, e.box, e.kind, e.fcache, x, y, e.vol, self._mk,
+            gradient_inverse(e.pairs, e.box, e.kind, e.near, x, y, e.vol, self._mk,
                              o.gradient_correction, self.mixx, self.mixy, self.miyy)
         self.apply(e, wx, wy, self.awx, self.awy)
 
@@ -484,10 +489,10 @@ class ViscousSolver:
         if self._adami:
             adami_wall_velocity(e.pairs, e.box, e.o.h, x, y, wx, wy, self.uw, self.vw)
         if e.momentum == STRESS:
-            stress_of(e.pairs, e.box, e.kind, e.fcache, e.wfac, x, y, e.vol, wx, wy, self.uw,
+            stress_of(e.pairs, e.box, e.kind, e.near, e.wfac, x, y, e.vol, wx, wy, self.uw,
                       self.vw, self._adami, self._mk, e.eta, self.mixx, self.mixy, self.miyy,
                       self.txx, self.txy, self.tyy)
-            stress_divergence(e.pairs, e.box, e.kind, e.fcache, x, y, e.mass, e.irho, self.txx,
+            stress_divergence(e.pairs, e.box, e.kind, e.near, x, y, e.mass, e.irho, self.txx,
                               self.txy, self.tyy, self._mk, e.coef, wx, wy, ox, oy)
         else:
             apply_pair_operator(e.pairs, e.box, e.operator, e.kind, x, y, wx, wy, self.uw,

@@ -3,7 +3,8 @@ its neighbour list, so threads never write to the same place and 1 or N threads 
 bits).
 
 Pass 1, `density_strain_pass`: d rho/dt (eq. 3, eq. 9), the velocity gradient, the shear rate and
-viscosity (eq. 2) and, for eq. 5, the deviatoric stress; caches F_ij per pair for pass 2.
+viscosity (eq. 2) and, for eq. 5, the deviatoric stress; packs the pairs inside the kernel
+support with their F_ij (groups.Near), over which every later pair loop of the step runs.
 Pass 2, `momentum_pass`: pressure + viscous (eq. 4 | 5 | 6) + artificial viscosity (eq. 8) +
 walls (Morris particles or Monaghan–Kajtar forces) + gravity.
 """
@@ -33,10 +34,15 @@ IMPEDANCE_LIMITED = 2      # rho min(3 |v_n|, c) |v_n|      # support = tr(M)/2 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, fcache, drho, eta,
-                        txx, txy, tyy, support):
-    """Pass 1 over the fluid targets of `pairs` (groups.py). Writes fcache[k] (F_ij of pair k),
-    drho, eta and (eq. 5) tau = (txx, txy, tyy); support = tr(M)/2.
+def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, near_end, near_nbr,
+                        near_f, drho, eta, txx, txy, tyy, support):
+    """Pass 1 over the fluid targets of `pairs` (groups.py). Writes the fields of groups.Near
+    (near_end, near_nbr, near_f: the entries with r < 2h and their F_ij, in list order), drho,
+    eta and (eq. 5) tau = (txx, txy, tyy); support = tr(M)/2.
+
+    The Near arrays are separate arguments, not the group: with an array unpacked from a tuple
+    argument, Numba 0.68.1 drops the store near_end[t] = m of a value carried through the loop
+    body (the caller's array stays zero; test_near_pairs_are_the_list_entries_inside_the_support).
 
     vol = m / rho per particle (walls: m / rho_wall), see `particle_terms`.
     (model.hydro_x, model.hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
@@ -80,6 +86,7 @@ def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, fc
         mxx = 0.0
         mxy = 0.0
         myy = 0.0
+        m = start[t]                    # next slot of the packed pairs
         for k in range(start[t], start[t + 1]):
             j = nbr[k]
             dx = xi - x[j]
@@ -87,11 +94,12 @@ def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, fc
             dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)
             r2 = dx * dx + dy * dy
             if r2 >= h2x4:                  # in the Verlet skin, outside the support
-                fcache[k] = 0.0
                 continue
             r = math.sqrt(r2)
             f = kernel_f(r, h)
-            fcache[k] = f
+            near_nbr[m] = j
+            near_f[m] = f
+            m += 1
             mj = mass[j]
             if kind[j] == WALL:
                 if boundary != BOUNDARY_MORRIS:
@@ -142,6 +150,7 @@ def density_strain_pass(pairs, box, walls, model, x, y, u, v, rho, mass, vol, fc
             txx[i] = e * (lxx - lyy)          # 2 eta D'_xx
             txy[i] = e * (lxy + lyx)          # 2 eta D'_xy
             tyy[i] = -e * (lxx - lyy)
+        near_end[t] = m
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
@@ -169,16 +178,17 @@ def particle_terms(n_fluid, walls, model, rho, mass, vol, irho, prho2):
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, support, eta, txx, txy,
-                  tyy, fcache, viscous, op, ax, ay):
-    """Pass 2 over the fluid targets of `pairs` (groups.py): total acceleration (ax, ay) of each
-    fluid particle. Without `viscous` the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar
+                  tyy, near, viscous, op, ax, ay):
+    """Pass 2 over the pairs of `near` (groups.Near, written by pass 1) of each fluid target of
+    `pairs` (groups.py): total acceleration (ax, ay) of each fluid particle. Without `viscous` the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar
     friction) are left out, for the implicit viscous step (implicit_viscosity.py), whose frozen
     operator `op` (groups.Operator: pair coefficients s_ij, wall factors 1 + theta', diagonal
     blocks of -A, and the pairs with s_ij != 0 packed in list order) is written instead, from
     the same pair quantities. With model.impedance a
     Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
     fluid particle approaching the wall to its pressure (boundary.py, eq. W2)."""
-    targets, start, nbr = pairs.targets, pairs.start, pairs.nbr
+    targets, start = pairs.targets, pairs.start
+    near_end, near_nbr, near_f = near
     per_x, per_y, lx, ly = box
     kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
     u_wall, v_wall = walls.u, walls.v
@@ -201,7 +211,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     impedance = model.impedance
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
-    full = (not viscous) and momentum == STRESS  # coef, wfac per list entry: eq. 5's kernels
+    full = (not viscous) and momentum == STRESS  # coef, wfac per `near` slot: eq. 5's kernels
     for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
@@ -220,15 +230,15 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
         dxy = 0.0
         dyy = 0.0
         nz = start[t]                   # implicit: next slot of the packed pairs
-        for k in range(start[t], start[t + 1]):
-            f = fcache[k]
-            j = nbr[k]
+        for k in range(start[t], near_end[t]):
+            f = near_f[k]
+            j = near_nbr[k]
             wall = kind[j] == WALL
             if full:
                 coef[k] = 0.0
                 wfac[k] = 0.0
             if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
-                continue
+                continue            # r within rounding of 2h (the skin is not in `near`)
             dx = xi - x[j]
             dy = yi - y[j]
             dx, dy = min_image(dx, dy, per_x, per_y, lx, ly)

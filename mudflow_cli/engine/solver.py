@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mudflow_cli.engine import boundary, cells, integrate, momentum, rates
-from mudflow_cli.engine.groups import Operator, Pairs, Walls, box_of, model_of
+from mudflow_cli.engine.groups import Near, Operator, Pairs, Walls, box_of, model_of
 from mudflow_cli.engine.implicit_viscosity import ViscousSolver
 
 MOMENTUM = {"stress": momentum.STRESS, "cleary": momentum.CLEARY, "morris": momentum.MORRIS}
@@ -250,14 +250,13 @@ class Engine:
         self.start, self.nbr = cells.build_neighbour_lists(
             self.targets, x, y, self.kind, xmin, ymin, cellx, celly, ncx, ncy,
             self.per_x, self.per_y, self.lx, self.ly, self.rc)
-        self.fcache = np.zeros(self.nbr.size)
         mask = np.zeros(self.n_fluid_targets, np.int8)
         boundary.fluid_targets_near_walls(self.n_fluid_targets, self.start, self.nbr, self.kind,
                                           mask)
         self.near_wall = np.flatnonzero(mask).astype(np.int64)   # eq. W3 candidates
         npair = self.nbr.size if self.implicit and self.momentum == momentum.STRESS else 0
         self.coef = np.zeros(npair)                  # eq. 5 implicit: s_ij and wall factors
-        self.wfac = np.zeros(npair)                  # per list entry (its operator kernels)
+        self.wfac = np.zeros(npair)                  # per `near` slot (its operator kernels)
         self._allocate_packed_pairs()
         self.xb[:] = x
         self.yb[:] = y
@@ -266,8 +265,13 @@ class Engine:
         self.timings["neighbours"] += time.perf_counter() - t0
 
     def _allocate_packed_pairs(self) -> None:
-        """Room for the operator's packed pairs (groups.Operator), sized by the lists. They are
-        rewritten by every momentum pass before use, so they are not part of state()."""
+        """Room for the pairs packed by each force evaluation, sized by the lists: those inside
+        the kernel support (groups.Near, pass 1) and the operator's (groups.Operator, pass 2).
+        Both are rewritten by every force evaluation before use, so they are not part of
+        state()."""
+        npair = self.nbr.size
+        self._near = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
+                      np.zeros(npair))
         npair = self.nbr.size if self.implicit else 0
         self._packed = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
                         np.zeros(npair), np.zeros(npair))
@@ -283,6 +287,11 @@ class Engine:
         """Kinds, wall lines and the wall pass's output (pressure, density, mirrored velocity)."""
         return Walls(self.kind, self.wnx, self.wny, self.woff, self.p_wall, self.rho_wall,
                      self.u_wall, self.v_wall)
+
+    @property
+    def near(self) -> Near:
+        """The list entries inside the kernel support, packed by the last pass 1."""
+        return Near(*self._near)
 
     @property
     def operator(self) -> Operator:
@@ -304,9 +313,9 @@ class Engine:
         t0 = time.perf_counter()
         self._wall_and_particle_terms(x, y, u, v, rho)
         t1 = time.perf_counter()
-        pairs, walls = self.pairs, self.walls
+        pairs, walls, near = self.pairs, self.walls, self.near
         rates.density_strain_pass(pairs, self.box, walls, self.model, x, y, u, v, rho, self.mass,
-                                  self.vol, self.fcache, self.drho, self.eta, self.txx, self.txy,
+                                  self.vol, *near, self.drho, self.eta, self.txx, self.txy,
                                   self.tyy, self.support)
         if self.staggered and dt_density > 0.0:
             integrate.advance_density(self.nf, self.kind, rho, self.drho, dt_density)
@@ -314,7 +323,7 @@ class Engine:
         t2 = time.perf_counter()
         rates.momentum_pass(pairs, self.box, walls, self.model, x, y, u, v, self.mass, self.irho,
                             self.prho2, self.support, self.eta, self.txx, self.txy, self.tyy,
-                            self.fcache, not self.implicit, self.operator, self.ax, self.ay)
+                            near, not self.implicit, self.operator, self.ax, self.ay)
         t3 = time.perf_counter()
         tm = self.timings
         tm["walls"] += t1 - t0
