@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
 import sys
 import types
@@ -108,6 +109,23 @@ def test_validate_ok_prints_ok_and_summary(tmp_path):
     assert "viscosity cap 190 Pa s (B tau_c)" in out  # B tau_c = 10 s * 19 Pa
     assert "0.6812 m along the bed" in out  # 0.14 / sin(atan(0.21))
     assert 'momentum = "morris"' in out and "[[gauges]]" in out  # the resolved TOML follows
+
+
+def test_validate_gives_the_implicit_step_over_the_explicit_viscous_limit(tmp_path):
+    """The ratio printed is that of the two limits printed: h / c against rho h^2 / eta_max
+    (eq. 7's c = sqrt(g H) / M), so it scales as 1 / dp."""
+    path = write(tmp_path, GOOD)
+    ratios = []
+    for dp in (0.006, 0.003):
+        result = mudsph("validate", str(path), "--set", f"numerics.dp={dp}", cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+        text = " ".join(result.stdout.split())
+        acoustic = float(re.search(r"acoustic limit ([0-9.e+-]+) s", text).group(1))
+        viscous = float(re.search(r"explicit viscous limit ([0-9.e+-]+) s", text).group(1))
+        ratio = float(re.search(r"The step is ([0-9.]+)x that limit", text).group(1))
+        assert ratio == pytest.approx(acoustic / viscous, abs=0.06)
+        ratios.append(ratio)
+    assert ratios[1] == pytest.approx(2.0 * ratios[0], rel=0.02)
 
 
 def test_validate_says_whether_the_viscosity_cap_is_pinned(tmp_path):

@@ -78,6 +78,11 @@ def case_summary(case: CaseConfig) -> str:
         scheme = (f"Implicit viscous step (backward Euler, tolerance {n.viscous_tolerance:g}): "
                   f"dt from the acoustic limit {dt_acoustic:.2e} s at rest (and the force limit); "
                   f"the explicit viscous limit {dt_viscous:.2e} s does not apply.")
+        if dt_acoustic > dt_viscous:
+            scheme += (f" The step is {dt_acoustic / dt_viscous:.1f}x that limit at rest: the split "
+                       "step's time error grows with it (Sim 10's last gauge about 2-3 % early "
+                       "at 4-8x); to trust an arrival time to ~1 %, check it with numerics.cfl "
+                       "halved (docs/equations.md, implicit time-step error).")
     else:
         scheme = (f"Explicit viscous step: time-step limits at rest acoustic {dt_acoustic:.2e} s, "
                   f"viscous {dt_viscous:.2e} s.")

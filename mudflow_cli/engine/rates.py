@@ -180,12 +180,12 @@ def particle_terms(n_fluid, walls, model, rho, mass, vol, irho, prho2):
 def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, support, eta, txx, txy,
                   tyy, near, viscous, op, ax, ay):
     """Pass 2 over the pairs of `near` (groups.Near, written by pass 1) of each fluid target of
-    `pairs` (groups.py): total acceleration (ax, ay) of each fluid particle. Without `viscous` the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar
-    friction) are left out, for the implicit viscous step (implicit_viscosity.py), whose frozen
-    operator `op` (groups.Operator: pair coefficients s_ij, wall factors 1 + theta', diagonal
-    blocks of -A, and the pairs with s_ij != 0 packed in list order) is written instead, from
-    the same pair quantities. With model.impedance a
-    Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
+    `pairs` (groups.py): total acceleration (ax, ay) of each fluid particle. Without `viscous`
+    the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar friction) are left out, for the
+    implicit viscous step (implicit_viscosity.py), whose frozen operator `op` (groups.Operator:
+    pair coefficients s_ij, wall factors 1 + theta', diagonal blocks of -A, and the pairs with
+    s_ij != 0 packed in list order) is written instead, from the same pair quantities. With
+    model.impedance a Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
     fluid particle approaching the wall to its pressure (boundary.py, eq. W2)."""
     targets, start = pairs.targets, pairs.start
     near_end, near_nbr, near_f = near
