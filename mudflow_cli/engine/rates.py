@@ -185,8 +185,9 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     implicit viscous step (implicit_viscosity.py), whose frozen operator `op` (groups.Operator:
     pair coefficients s_ij, wall factors 1 + theta', diagonal blocks of -A, and the pairs with
     s_ij != 0 packed in list order) is written instead, from the same pair quantities. With
-    model.impedance a Morris wall particle adds the acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a
-    fluid particle approaching the wall to its pressure (boundary.py, eq. W2)."""
+    model.impedance a Morris wall particle adds the acoustic (Riemann) pressure
+    rho_i c max(0, -v_i . n) of a fluid particle approaching the wall to its pressure
+    (boundary.py, eq. W2)."""
     targets, start = pairs.targets, pairs.start
     near_end, near_nbr, near_f = near
     per_x, per_y, lx, ly = box
