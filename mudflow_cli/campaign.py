@@ -8,8 +8,10 @@ the runner raised, ``failed.json``. While it runs, the directory also holds ``pr
 attribute matches is never recomputed; a ``failed.json`` or interrupted run is retried, from
 its checkpoint when it has one. Runs are independent, so a killed sweep loses at most the
 last ``run.checkpoint_interval`` of the runs in flight. Backends: joblib loky (default, ``workers`` processes)
-or joblib's dask backend on a ``distributed.Client``; every run is single-threaded
-(threads = 1, NUMBA_NUM_THREADS = 1) so workers do not compete for cores.
+or joblib's dask backend on a ``distributed.Client``. Every run starts single-threaded, so workers
+do not compete for cores; on a local backend, once fewer runs are left than workers, the last
+runs take the idle cores (core_shares.py: ``threads.txt`` in the run directory), which changes no
+result bit.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import xarray as xr
 from mudflow_cli import __version__
 from mudflow_cli.config.campaign import CampaignConfig, RunSpec
 from mudflow_cli.config.case import case_to_toml
+from mudflow_cli.core_shares import THREADS_NAME, CoreShares, ThreadBudget
 from mudflow_cli.errors import UserError
 from mudflow_cli.io.atomic import write_text_atomic
 from mudflow_cli.io.checkpoint import checkpoint_path
@@ -98,11 +101,13 @@ def _result_status(path: Path, sha256: str) -> str | None:
 
 def prepare_run_dir(runs_dir: Path, run: RunSpec) -> Path:
     """Create the run directory and write its ``case.toml`` (the resolved case, verbatim); a
-    ``progress.json`` left by an earlier, killed sweep is removed (it would show as running)."""
+    ``progress.json`` or ``threads.txt`` left by an earlier, killed sweep is removed (it would
+    show as running, or give a run cores this sweep does not have)."""
     d = run_dir(runs_dir, run)
     d.mkdir(parents=True, exist_ok=True)
     write_text_atomic(d / CASE_NAME, case_to_toml(run.case))
     (d / PROGRESS_NAME).unlink(missing_ok=True)
+    (d / THREADS_NAME).unlink(missing_ok=True)
     return d
 
 
@@ -123,8 +128,12 @@ class RunOutcome:
     wall_time_s: float
 
 
-def execute_run(run: RunSpec, directory: str) -> RunOutcome:
-    """Run one case single-threaded (in a worker process) and record its outcome on disk.
+def execute_run(run: RunSpec, directory: str, max_threads: int = 1) -> RunOutcome:
+    """Run one case (in a worker process) and record its outcome on disk.
+
+    The run starts on one thread and follows its share of the sweep's cores (``threads.txt``,
+    core_shares.py), at most `max_threads`: a fresh worker sizes Numba's pool to that before
+    Numba is imported.
 
     The runner writes ``result.nc`` atomically; if it raises, the run is recorded as
     ``failed.json`` with the exception as reason, and nothing is written as result.nc. A run
@@ -132,7 +141,7 @@ def execute_run(run: RunSpec, directory: str) -> RunOutcome:
     is resumed from it. Progress goes to ``progress.json`` (removed at the end).
     """
     if "numba" not in sys.modules:            # a fresh worker: size Numba's pool before import
-        os.environ["NUMBA_NUM_THREADS"] = "1"
+        os.environ["NUMBA_NUM_THREADS"] = str(max(1, int(max_threads)))
     from mudflow_cli import runner
     from mudflow_cli.progress import ProgressFile
 
@@ -141,8 +150,9 @@ def execute_run(run: RunSpec, directory: str) -> RunOutcome:
     t0 = time.perf_counter()
     resume = checkpoint_path(d / RESULT_NAME).is_file()
     try:
+        share = {"thread_budget": ThreadBudget(d)} if max_threads > 1 else {}
         ds = runner.run_case(run.case, d / RESULT_NAME, threads=1,
-                             progress=ProgressFile(d / PROGRESS_NAME), resume=resume)
+                             progress=ProgressFile(d / PROGRESS_NAME), resume=resume, **share)
         status = str(ds.attrs.get("status", "ok"))
         reason = str(ds.attrs.get("status_reason", ""))
         ds.close()
@@ -196,19 +206,30 @@ def run_many(runs: list[RunSpec], runs_dir: Path, *, workers: int = 2, backend: 
     """Run ``runs`` (e.g. pending_runs(...)) on a backend, yielding outcomes as they finish.
 
     loky: ``workers`` local processes; dask: the cluster at ``scheduler``, or a local cluster
-    of ``workers`` single-threaded processes. One run per task (batch_size = 1).
+    of ``workers`` single-threaded processes. One run per task (batch_size = 1). On a local
+    backend (no ``scheduler``) the ``workers`` cores are shared out among the runs in flight once
+    fewer are left than workers (core_shares.CoreShares); on a remote cluster every run keeps one
+    thread.
     """
     import joblib
 
     if not runs:
         return
     dirs = [str(prepare_run_dir(runs_dir, r)) for r in runs]
+    cores = CoreShares([r.run_id for r in runs], dirs, workers) if scheduler is None else None
+    most = cores.cores if cores is not None else 1
     config, n_jobs, close = _backend_context(backend, min(workers, len(runs)), scheduler)
     try:
+        if cores is not None:
+            cores.update()
         with config:
             parallel = joblib.Parallel(n_jobs=n_jobs, batch_size=1, pre_dispatch="n_jobs",
                                        return_as="generator_unordered")
-            yield from parallel(joblib.delayed(execute_run)(r, d) for r, d in zip(runs, dirs))
+            for outcome in parallel(joblib.delayed(execute_run)(r, d, most)
+                                    for r, d in zip(runs, dirs)):
+                if cores is not None:
+                    cores.finished(outcome.run_id)
+                yield outcome
     finally:
         if close is not None:
             close()

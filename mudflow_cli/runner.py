@@ -19,17 +19,18 @@ from mudflow_cli.config.case import case_sha256, case_to_toml
 from mudflow_cli.io.checkpoint import checkpoint_path, remove_checkpoint
 from mudflow_cli.io.netcdf import build_run_dataset, write_netcdf_atomic
 from mudflow_cli.io.snapshots import write_vtu_series
-from mudflow_cli.simulation import Progress, simulate
+from mudflow_cli.simulation import Progress, ThreadBudget, simulate
 
 
 def run_case(case, out_path: Path, threads: int = 0, progress: Progress | None = None,
-             resume: bool = False) -> xr.Dataset:
+             resume: bool = False, thread_budget: ThreadBudget | None = None) -> xr.Dataset:
     """Run `case` and write its netCDF to `out_path` (and VTU/PVD beside it if asked);
-    resume: continue from ``<out_path>.checkpoint`` if there is one (else start at t = 0)."""
+    resume: continue from ``<out_path>.checkpoint`` if there is one (else start at t = 0);
+    thread_budget: polled for the thread count during the run (a sweep's core share)."""
     out_path = Path(out_path)
     checkpoint = checkpoint_path(out_path)
     record = simulate(case, threads=threads, progress=progress, checkpoint=checkpoint,
-                      resume=resume)
+                      resume=resume, thread_budget=thread_budget)
     ds = build_run_dataset(record, case_to_toml(case), case_sha256(case), case.case.name,
                            case.observations)
     if case.output.vtu and record.snapshots:

@@ -34,6 +34,9 @@ from mudflow_cli.records import RunRecord, Snapshot
 # progress(t, dt, steps, wall, expected): simulated time (s), time step (s), steps so far, wall
 # seconds so far (earlier sessions of a resumed run included), expected end time (s, eta.py)
 Progress = Callable[[float, float, int, float, float], None]
+# thread_budget(): how many threads the run may use now (a sweep's core share, core_shares.py)
+ThreadBudget = Callable[[], int]
+THREAD_POLL_S = 1.0                                      # s of wall time between two polls
 DT_FLOOR = 1e-12                                         # s: below this the step has collapsed
 
 
@@ -121,16 +124,26 @@ class _StopRequest:
 
 
 def simulate(case, threads: int = 0, progress: Progress | None = None,
-             checkpoint: Path | None = None, resume: bool = False) -> RunRecord:
+             checkpoint: Path | None = None, resume: bool = False,
+             thread_budget: ThreadBudget | None = None) -> RunRecord:
     """Run one case to its stop rule and return everything it recorded.
 
     checkpoint: file to write the loop's state to every ``case.run.checkpoint_interval`` s of
     wall time (None or an interval of 0: never); resume: continue from that file if it exists
     (io/checkpoint.py refuses one of another case, UserError). Ctrl-C writes a last checkpoint
-    and returns the record so far with ``interrupted = True``.
+    and returns the record so far with ``interrupted = True``. thread_budget: polled every
+    THREAD_POLL_S of wall time between steps; the thread count follows it (at most Numba's pool),
+    which changes no result bit.
     """
     with _StopRequest() as stop:
-        return _simulate(case, threads, progress, stop, checkpoint, resume)
+        return _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget)
+
+
+def _use_threads(n: int) -> int:
+    """Set Numba's thread count to n, within 1..the pool size; returns the count set."""
+    n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(n)
+    return n
 
 
 class _Loop:
@@ -195,10 +208,9 @@ def _restore_checkpoint(path, case, engine, recorder, loop) -> None:
         raise UserError(f"{path}: not a checkpoint of this run ({exc})") from None
 
 
-def _simulate(case, threads, progress, stop, checkpoint, resume) -> RunRecord:
+def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) -> RunRecord:
     wall0 = time.perf_counter()
-    threads = threads or case.run.threads or numba.config.NUMBA_DEFAULT_NUM_THREADS
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    threads = _use_threads(threads or case.run.threads or numba.config.NUMBA_DEFAULT_NUM_THREADS)
     particles, flume = build_particles(case)
     engine = Engine(particles, engine_options(case, flume))
     names = [gauge.name for gauge in case.gauges]
@@ -225,9 +237,14 @@ def _simulate(case, threads, progress, stop, checkpoint, resume) -> RunRecord:
             recorder.last_arrival, fronts[-1] if fronts.size else math.nan,
             recent_front_speed(recorder.times, fronts))
 
-    last_report = last_checkpoint = time.perf_counter()
+    last_report = last_checkpoint = last_poll = time.perf_counter()
     try:
         while True:
+            if thread_budget is not None and time.perf_counter() - last_poll >= THREAD_POLL_S:
+                last_poll = time.perf_counter()
+                wanted = thread_budget()
+                if wanted != threads:
+                    threads = _use_threads(wanted)
             if every > 0.0 and time.perf_counter() - last_checkpoint >= every:
                 _write_checkpoint(checkpoint, case, engine, recorder, loop, wall())
                 last_checkpoint = time.perf_counter()
