@@ -20,10 +20,9 @@ positional arguments (where order bugs hide).
   evaluation runs over them: it sums the same terms in the same order as over the whole list,
   so it gives the same bits without the unpredictable branch per entry that skipped the skin.
 - `Operator`: the implicit viscous operator of eq. I1 frozen for one step
-  (implicit_viscosity.py): for eq. 5, per `Near` slot s_ij (coef) and the wall factor
-  1 + theta' (wfac); per particle the 2 x 2 diagonal block of -A (pxx, pxy, pyy); and the
-  pairs with s_ij != 0 packed in list order: target t's are slots start[t]:nz_end[t] of nz_nbr,
-  nz_coef, nz_wfac.
+  (implicit_viscosity.py): per `Near` slot the pair coefficient s_ij (coef; 0 where the pair
+  adds nothing) and the wall factor 1 + theta' (wfac); per particle the 2 x 2 diagonal block of
+  -A (pxx, pxy, pyy).
 """
 
 from collections import namedtuple
@@ -40,8 +39,7 @@ Model = namedtuple("Model", [
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
 ])
 Near = namedtuple("Near", ["end", "nbr", "f"])
-Operator = namedtuple("Operator", ["coef", "wfac", "pxx", "pxy", "pyy",
-                                   "nz_end", "nz_nbr", "nz_coef", "nz_wfac"])
+Operator = namedtuple("Operator", ["coef", "wfac", "pxx", "pxy", "pyy"])
 
 
 def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n_index, tau_c,

@@ -86,23 +86,26 @@ def adami_wall_velocity(pairs, box, h, x, y, wx, wy, u_wall, v_wall):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def apply_pair_operator(pairs, box, op, kind, x, y, wx, wy, u_wall, v_wall, momentum, adami, mk,
-                        ox, oy):
+def apply_pair_operator(pairs, box, near, op, kind, x, y, wx, wy, u_wall, v_wall, momentum, adami,
+                        mk, ox, oy):
     """(ox, oy) = A(w) for eqs. 4 and 6 [m/s^2], `op` the frozen operator (groups.Operator),
-    summed over its packed pairs (s_ij != 0, list order); with `mk` the wall pairs are
-    Monaghan–Kajtar boundary particles at rest, in the eq. 6 form whatever the momentum form
-    (as rates.py)."""
+    summed over the pairs of `near` (groups.Near) with s_ij != 0, in list order; with `mk` the
+    wall pairs are Monaghan–Kajtar boundary particles at rest, in the eq. 6 form whatever the
+    momentum form (as rates.py)."""
     targets, start, n_fluid_targets = pairs.targets, pairs.start, pairs.n_fluid
     per_x, per_y, lx, ly = box
-    nz_end, nbr, coef, wfac = op.nz_end, op.nz_nbr, op.nz_coef, op.nz_wfac
+    near_end, nbr = near.end, near.nbr
+    coef, wfac = op.coef, op.wfac
     for t in prange(n_fluid_targets):
         i = targets[t]
         wxi = wx[i]
         wyi = wy[i]
         axi = 0.0
         ayi = 0.0
-        for k in range(start[t], nz_end[t]):
+        for k in range(start[t], near_end[t]):
             s = coef[k]
+            if s == 0.0:
+                continue        # no viscous coupling (eta = 0, or r within rounding of 2h)
             j = nbr[k]
             if kind[j] == WALL:
                 if mk:
@@ -469,9 +472,9 @@ class ViscousSolver:
 
     # -- the operator A ------------------------------------------------------------------------
     def prepare(self, e, x, y, wx, wy):
-        """Freeze A at the predictor state (x, y) of engine e: its pair coefficients (e.coef,
-        e.wfac) and diagonal blocks (e.pxx, e.pxy, e.pyy) were filled by the momentum pass of
-        the step (rates.momentum_pass without viscous terms); for eq. 5 the inverse correction
+        """Freeze A at the predictor state (x, y) of engine e: its pair coefficients, wall
+        factors and diagonal blocks (e.operator) were filled by the momentum pass of the step
+        (rates.momentum_pass without viscous terms); for eq. 5 the inverse correction
         matrices are frozen here. Puts A(w) of the starting guess w in (self.awx, self.awy)."""
         o = e.o
         self._x, self._y = x, y
@@ -489,14 +492,15 @@ class ViscousSolver:
         if self._adami:
             adami_wall_velocity(e.pairs, e.box, e.o.h, x, y, wx, wy, self.uw, self.vw)
         if e.momentum == STRESS:
-            stress_of(e.pairs, e.box, e.kind, e.near, e.wfac, x, y, e.vol, wx, wy, self.uw,
+            op = e.operator
+            stress_of(e.pairs, e.box, e.kind, e.near, op.wfac, x, y, e.vol, wx, wy, self.uw,
                       self.vw, self._adami, self._mk, e.eta, self.mixx, self.mixy, self.miyy,
                       self.txx, self.txy, self.tyy)
             stress_divergence(e.pairs, e.box, e.kind, e.near, x, y, e.mass, e.irho, self.txx,
-                              self.txy, self.tyy, self._mk, e.coef, wx, wy, ox, oy)
+                              self.txy, self.tyy, self._mk, op.coef, wx, wy, ox, oy)
         else:
-            apply_pair_operator(e.pairs, e.box, e.operator, e.kind, x, y, wx, wy, self.uw,
-                                self.vw, e.momentum, self._adami, self._mk, ox, oy)
+            apply_pair_operator(e.pairs, e.box, e.near, e.operator, e.kind, x, y, wx, wy,
+                                self.uw, self.vw, e.momentum, self._adami, self._mk, ox, oy)
 
     # -- the solve -----------------------------------------------------------------------------
     def solve(self, e, dt, x, y, bx, by, guess_x, guess_y):

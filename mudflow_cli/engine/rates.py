@@ -183,8 +183,8 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     `pairs` (groups.py): total acceleration (ax, ay) of each fluid particle. Without `viscous`
     the viscous terms (eqs. 4, 5, 6, and the Monaghan–Kajtar friction) are left out, for the
     implicit viscous step (implicit_viscosity.py), whose frozen operator `op` (groups.Operator:
-    pair coefficients s_ij, wall factors 1 + theta', diagonal blocks of -A, and the pairs with
-    s_ij != 0 packed in list order) is written instead, from the same pair quantities. With
+    pair coefficients s_ij and wall factors 1 + theta' per `near` slot, diagonal blocks of -A)
+    is written instead, from the same pair quantities. With
     model.impedance a Morris wall particle adds the acoustic (Riemann) pressure
     rho_i c max(0, -v_i . n) of a fluid particle approaching the wall to its pressure
     (boundary.py, eq. W2)."""
@@ -193,10 +193,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     per_x, per_y, lx, ly = box
     kind, wnx, wny, woff = walls.kind, walls.nx, walls.ny, walls.off
     u_wall, v_wall = walls.u, walls.v
-    # unpacked as a tuple, and nz_end written unconditionally below: with `op.nz_end` or with
-    # the store under `if not viscous`, Numba 0.68.1 lost the nz_end store in this prange
-    # (the packed operator came out empty; test_operator_equals_the_explicit_viscous_term)
-    coef, wfac, pxx, pxy, pyy, nz_end, nz_nbr, nz_coef, nz_wfac = op
+    coef, wfac, pxx, pxy, pyy = op
     h = model.h
     c = model.c
     rho0 = model.rho0
@@ -212,7 +209,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     impedance = model.impedance
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
-    full = (not viscous) and momentum == STRESS  # coef, wfac per `near` slot: eq. 5's kernels
+    implicit = not viscous      # coef, wfac per `near` slot (0 where a pair adds nothing)
     for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
@@ -230,12 +227,11 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
         dxx = 0.0                       # implicit: diagonal block of -A
         dxy = 0.0
         dyy = 0.0
-        nz = start[t]                   # implicit: next slot of the packed pairs
         for k in range(start[t], near_end[t]):
             f = near_f[k]
             j = near_nbr[k]
             wall = kind[j] == WALL
-            if full:
+            if implicit:
                 coef[k] = 0.0
                 wfac[k] = 0.0
             if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
@@ -260,14 +256,8 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                     elif f != 0.0:
                         s, qxx, qxy, qyy = implicit_pair(False, mj, etai, etai, iri, 1.0 / rho0,
                                                          f, dx, dy, r2, eps_visc, 1.0)
-                        if full:
-                            coef[k] = s
-                            wfac[k] = 1.0
-                        if s != 0.0:
-                            nz_nbr[nz] = j
-                            nz_coef[nz] = s
-                            nz_wfac[nz] = 1.0
-                            nz += 1
+                        coef[k] = s
+                        wfac[k] = 1.0
                         dxx += qxx
                         dyy += qyy
                     continue
@@ -315,14 +305,8 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                 s, qxx, qxy, qyy = implicit_pair(momentum == CLEARY, mj, etai, etaj, iri, irj,
                                                  f, dx, dy, r2, eps_visc, fac)
                 wf = fac if wall and wall_mode != WALL_ADAMI else 0.0
-                if full:
-                    coef[k] = s
-                    wfac[k] = wf
-                if s != 0.0:
-                    nz_nbr[nz] = j
-                    nz_coef[nz] = s
-                    nz_wfac[nz] = wf
-                    nz += 1
+                coef[k] = s
+                wfac[k] = wf
                 dxx += qxx
                 dxy += qxy
                 dyy += qyy
@@ -344,7 +328,6 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
                 ayi += fy
         ax[i] = axi
         ay[i] = ayi
-        nz_end[t] = nz          # = start[t] with `viscous` (nothing packed)
         if not viscous:
             pxx[i] = dxx
             pxy[i] = dxy

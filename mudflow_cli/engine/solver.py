@@ -254,9 +254,6 @@ class Engine:
         boundary.fluid_targets_near_walls(self.n_fluid_targets, self.start, self.nbr, self.kind,
                                           mask)
         self.near_wall = np.flatnonzero(mask).astype(np.int64)   # eq. W3 candidates
-        npair = self.nbr.size if self.implicit and self.momentum == momentum.STRESS else 0
-        self.coef = np.zeros(npair)                  # eq. 5 implicit: s_ij and wall factors
-        self.wfac = np.zeros(npair)                  # per `near` slot (its operator kernels)
         self._allocate_packed_pairs()
         self.xb[:] = x
         self.yb[:] = y
@@ -265,16 +262,15 @@ class Engine:
         self.timings["neighbours"] += time.perf_counter() - t0
 
     def _allocate_packed_pairs(self) -> None:
-        """Room for the pairs packed by each force evaluation, sized by the lists: those inside
-        the kernel support (groups.Near, pass 1) and the operator's (groups.Operator, pass 2).
-        Both are rewritten by every force evaluation before use, so they are not part of
-        state()."""
+        """Room for what each force evaluation writes per list entry, sized by the lists: the
+        entries inside the kernel support (groups.Near, pass 1) and, implicit, the operator's
+        pair coefficients and wall factors per `near` slot (groups.Operator, pass 2). All are
+        rewritten by every force evaluation before use, so they are not part of state()."""
         npair = self.nbr.size
         self._near = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
                       np.zeros(npair))
         npair = self.nbr.size if self.implicit else 0
-        self._packed = (np.zeros(self.targets.size, np.int64), np.zeros(npair, self.nbr.dtype),
-                        np.zeros(npair), np.zeros(npair))
+        self._pair_op = (np.zeros(npair), np.zeros(npair))     # implicit: coef, wfac
 
     # -- kernel argument groups (groups.py): views of the engine's arrays, built per call
     @property
@@ -296,7 +292,7 @@ class Engine:
     @property
     def operator(self) -> Operator:
         """The implicit viscous operator frozen by the last momentum pass (eq. I1)."""
-        return Operator(self.coef, self.wfac, self.pxx, self.pxy, self.pyy, *self._packed)
+        return Operator(*self._pair_op, self.pxx, self.pxy, self.pyy)
 
     # -- one force evaluation ---------------------------------------------------------------
     def _wall_and_particle_terms(self, x, y, u, v, rho):
