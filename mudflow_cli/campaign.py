@@ -253,6 +253,7 @@ class _Row:
     simulated_time: float
     case_toml: str
     wall_contacts: int = 0     # eq. W3: particle-steps the wall contact acted on
+    max_threads: int = 1       # most Numba threads the run used (core_shares.py)
 
 
 def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
@@ -281,6 +282,7 @@ def _load_row(runs_dir: Path, run: RunSpec) -> _Row:
                     status=str(a.get("status", "ok")), reason=str(a.get("status_reason", "")),
                     steps=int(a.get("steps", 0)), wall_time=float(a.get("wall_time_s", np.nan)),
                     wall_contacts=int(a.get("wall_contacts", 0)),
+                    max_threads=int(a.get("max_threads", 1)),
                     simulated_time=float(a.get("simulated_time_s", np.nan)),
                     case_toml=str(a.get("case_toml", empty["case_toml"])))
     if (d / FAILED_NAME).is_file():
@@ -346,6 +348,8 @@ def merge_campaign(campaign: CampaignConfig, runs_dir: Path, history: str = "") 
                              "1", "particle-steps the wall contact (eq. W3) acted on"),
         "wall_time_s": var(("run",), np.array([r.wall_time for r in rows]), "s",
                            "wall-clock time of the run"),
+        "max_threads": var(("run",), np.array([r.max_threads for r in rows], dtype=np.int64), "1",
+                           "most Numba threads the run used (idle cores of the sweep's end)"),
         "simulated_time_s": var(("run",), np.array([r.simulated_time for r in rows]), "s",
                                 "simulated time reached"),
         "case_toml": var(("run",), _str_array(r.case_toml for r in rows), "1",

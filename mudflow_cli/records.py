@@ -53,6 +53,7 @@ class RunRecord:
     viscous_iterations_max: int = 0          # implicit: largest in one step
     wall_contacts: int = 0                   # particle-steps the wall contact (eq. W3) acted on
     threading_layer: str = ""                # Numba's (mudflow_cli/threads.py)
+    max_threads: int = 1                     # most Numba threads used (a sweep's core share)
     snapshots: list[Snapshot] = field(default_factory=list)
     front_position: np.ndarray | None = None  # (ntime,) m along the bed, NaN: no front (front.py)
     front_velocity: np.ndarray | None = None  # (ntime,) m/s, centred difference of front_position

@@ -157,10 +157,12 @@ class _Loop:
         self.dt_min = math.inf        # s
         self.dt_max = 0.0             # s
         self.wall_before = 0.0        # s: wall time of the earlier sessions of a resumed run
+        self.max_threads = 1          # most threads used so far (all sessions)
 
     def state(self) -> dict[str, np.ndarray]:
         out = {"loop.next_snap": np.asarray(self.next_snap), "loop.dt_min": np.asarray(self.dt_min),
-               "loop.dt_max": np.asarray(self.dt_max)}
+               "loop.dt_max": np.asarray(self.dt_max),
+               "loop.max_threads": np.asarray(self.max_threads)}
         out["snapshots.time"] = np.array([s.time for s in self.snapshots], dtype=np.float64)
         for name in self.SNAPSHOT_FIELDS:
             out[f"snapshots.{name}"] = np.array([getattr(s, name) for s in self.snapshots],
@@ -172,6 +174,7 @@ class _Loop:
         self.dt_min = float(arrays["loop.dt_min"])
         self.dt_max = float(arrays["loop.dt_max"])
         self.wall_before = float(arrays["loop.wall_time"])
+        self.max_threads = int(arrays.get("loop.max_threads", 1))    # older checkpoints: none
         times = arrays["snapshots.time"]
         self.snapshots = [Snapshot(time=float(t), **{name: arrays[f"snapshots.{name}"][k].copy()
                                                      for name in self.SNAPSHOT_FIELDS})
@@ -220,6 +223,7 @@ def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) 
     loop = _Loop()
     if resume and checkpoint is not None and Path(checkpoint).is_file():
         _restore_checkpoint(checkpoint, case, engine, recorder, loop)
+    loop.max_threads = max(loop.max_threads, threads)
     x_end = case.geometry.flume_length
     last_gauge_x = float(gauge_x.max())
     snap_dt = case.output.snapshot_interval
@@ -245,6 +249,7 @@ def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) 
                 wanted = thread_budget()
                 if wanted != threads:
                     threads = _use_threads(wanted)
+                    loop.max_threads = max(loop.max_threads, threads)
             if every > 0.0 and time.perf_counter() - last_checkpoint >= every:
                 _write_checkpoint(checkpoint, case, engine, recorder, loop, wall())
                 last_checkpoint = time.perf_counter()
@@ -310,6 +315,7 @@ def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) 
         viscous_iterations=engine.viscous_iterations,
         viscous_iterations_max=engine.viscous_iterations_max,
         wall_contacts=engine.wall_contacts,
-        threading_layer=threading_layer(), snapshots=loop.snapshots,
+        threading_layer=threading_layer(), max_threads=loop.max_threads,
+        snapshots=loop.snapshots,
         front_position=fronts, front_velocity=front_velocity(times, fronts),
         front_spacing=FRONT_SPACING, interrupted=interrupted)

@@ -81,6 +81,7 @@ def test_a_run_whose_threads_change_half_way_gives_the_same_bits(tmp_path, monke
     assert {1, 2} <= set(seen) and len(seen) >= shared.steps       # it really ran on both
     assert shared.status == reference.status == "ok"
     assert shared.steps == reference.steps > 100
+    assert (shared.max_threads, reference.max_threads) == (2, 1)    # what the run file records
     for name in ("times", "depths", "arrival_time", "front_position"):
         np.testing.assert_array_equal(getattr(shared, name), getattr(reference, name))
     assert np.isfinite(reference.arrival_time).any()

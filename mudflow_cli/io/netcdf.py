@@ -203,6 +203,7 @@ def build_run_dataset(
         "mudsph_version": __version__,
         "numba_version": numba.__version__,
         "numba_threading_layer": str(record.threading_layer),
+        "max_threads": int(record.max_threads),
         "viscous_scheme": str(record.viscous_scheme),
         "viscous_iterations": int(record.viscous_iterations),
         "viscous_iterations_max": int(record.viscous_iterations_max),
