@@ -2,9 +2,9 @@
 
 A sweep gives each of its ``workers`` processes one core and runs one case per worker, one thread
 each. Once fewer runs are left than workers, cores fall idle while the last runs go on (with 9
-near-equal runs on 2 workers, one core idles for most of the last run). The engine gives the same bits on any number of threads
-(gather loops; fixed-order reductions), so a run can take the freed cores half-way without
-changing its result.
+near-equal runs on 2 workers, one core idles for most of the last run). The engine gives the
+same bits on any number of threads (gather loops; fixed-order reductions), so a run can take the
+freed cores half-way without changing its result.
 
 Parent side: ``CoreShares`` follows which runs are in flight (dispatch order, minus finished) and
 writes each one's share into ``<run dir>/threads.txt`` (atomically) whenever it changes. Worker
