@@ -48,10 +48,9 @@ class CoreShares:
     """
 
     def __init__(self, run_ids: Sequence[str], dirs: Sequence[Path], workers: int):
-        self.order = list(run_ids)
         self.dirs = {rid: Path(d) for rid, d in zip(run_ids, dirs)}
         self.workers = int(workers)
-        self.cores = max_threads(workers) if workers > 1 else 1
+        self.cores = max_threads(workers)
         self.written: dict[str, int] = {}
         self.left = list(run_ids)
 
@@ -63,11 +62,9 @@ class CoreShares:
                 self.written[rid] = n
 
     def finished(self, run_id: str) -> None:
-        if run_id in self.left:
-            self.left.remove(run_id)
+        self.left.remove(run_id)
         self.written.pop(run_id, None)
-        if run_id in self.dirs:                 # a finished run keeps no share file
-            (self.dirs[run_id] / THREADS_NAME).unlink(missing_ok=True)
+        (self.dirs[run_id] / THREADS_NAME).unlink(missing_ok=True)    # a finished run keeps none
         self.update()
 
 

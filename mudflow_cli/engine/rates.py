@@ -209,7 +209,6 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
     impedance = model.impedance
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
     eps_visc = 1e-6 * h * h     # eqs. 4, 6: F r^2 is regular at r = 0 (see momentum.py)
-    implicit = not viscous      # coef, wfac per `near` slot (0 where a pair adds nothing)
     for t in prange(pairs.n_fluid):
         i = targets[t]
         xi = x[i]
@@ -231,7 +230,7 @@ def momentum_pass(pairs, box, walls, model, x, y, u, v, mass, irho, prho2, suppo
             f = near_f[k]
             j = near_nbr[k]
             wall = kind[j] == WALL
-            if implicit:
+            if not viscous:         # coef, wfac per `near` slot (0 where a pair adds nothing)
                 coef[k] = 0.0
                 wfac[k] = 0.0
             if f == 0.0 and not (wall and boundary != BOUNDARY_MORRIS):
