@@ -17,19 +17,14 @@ loop (packed square roots, vsqrtpd, in the assembly), the padding, and ms per ca
 one thread, called alternately.
 """
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from numba import njit
-from engine_throughput import flowing_state      # benchmarks/ is on sys.path when run as a script
-from symmetric_pairs import density_terms, gather
-from mudflow_cli.config.case import load_case
+from symmetric_pairs import density_terms, frozen_state, gather   # benchmarks/ is on sys.path
 from mudflow_cli.engine.kernel import kernel_f
 from mudflow_cli.engine.flags import FASTMATH
 
-ROOT = Path(__file__).resolve().parents[1]
 LANES = 8                 # doubles per AVX-512 register
 FIELDS = 7                # x, y, u, v, rho, m, V of the neighbour
 
@@ -105,10 +100,7 @@ def lane_sums(nfl, gstart, slots, targets, x, y, u, v, rho, q, h, c, lanes, out)
 
 
 def main():
-    dp = float(sys.argv[1]) if len(sys.argv) > 1 else 0.004
-    case = load_case(ROOT / "configs" / "laigle-coussot.toml", {"numerics.dp": dp})
-    e, _ = flowing_state(case, 0.3)
-    e.next_dt(); e.step(e.next_dt().dt)          # fresh lists and vol
+    e = frozen_state()
     nfl, targets, start, nbr = e.n_fluid_targets, e.targets, e.start, e.nbr
     ghost = e.n                                  # one more particle, far from everything
     x, y = np.append(e.x, 1e9), np.append(e.y, 1e9)

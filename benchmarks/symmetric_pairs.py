@@ -134,11 +134,18 @@ def sym_gather(nfl, targets, start, nbr, rev, rho, mass, vol, c, P, out):
         store(out, i, d, lxx, lxy, lyx, lyy, mxx, mxy, myy)
 
 
-def main():
+def frozen_state():
+    """Sim 10 at dp = argv[1] (default 4 mm) advanced to t = 0.3 s, one step after a list
+    rebuild's check (fresh lists and vol): the state both prototypes time."""
     dp = float(sys.argv[1]) if len(sys.argv) > 1 else 0.004
     case = load_case(ROOT / "configs" / "laigle-coussot.toml", {"numerics.dp": dp})
     e, _ = flowing_state(case, 0.3)
-    e.next_dt(); e.step(e.next_dt().dt)          # fresh lists and vol
+    e.next_dt(); e.step(e.next_dt().dt)
+    return e
+
+
+def main():
+    e = frozen_state()
     nfl, targets, start, nbr = e.n_fluid_targets, e.targets, e.start, e.nbr
     pos = np.full(e.n, -1, np.int64); pos[targets] = np.arange(targets.size)
     x, y, u, v, rho, mass, vol = e.x, e.y, e.u, e.v, e.rho, e.mass, e.vol
