@@ -135,8 +135,8 @@ def sym_gather(nfl, targets, start, nbr, rev, rho, mass, vol, c, P, out):
 
 
 def frozen_state():
-    """Sim 10 at dp = argv[1] (default 4 mm) advanced to t = 0.3 s, one step after a list
-    rebuild's check (fresh lists and vol): the state both prototypes time."""
+    """Sim 10 at dp = argv[1] (default 4 mm) advanced to t = 0.3 s and one step more, so that
+    its lists and vol are fresh: the flowing state both prototypes time (lane_pairs.py too)."""
     dp = float(sys.argv[1]) if len(sys.argv) > 1 else 0.004
     case = load_case(ROOT / "configs" / "laigle-coussot.toml", {"numerics.dp": dp})
     e, _ = flowing_state(case, 0.3)
