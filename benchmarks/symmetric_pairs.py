@@ -150,7 +150,8 @@ def main():
     pos = np.full(e.n, -1, np.int64); pos[targets] = np.arange(targets.size)
     x, y, u, v, rho, mass, vol = e.x, e.y, e.u, e.v, e.rho, e.mass, e.vol
     h, c = e.o.h, e.c
-    t0 = time.perf_counter(); rev = build_rev(nfl, targets, start, nbr, pos); t1 = time.perf_counter()
+    build_rev(nfl, targets, start, nbr, pos)                # compiles
+    t1 = time.perf_counter()
     rev = build_rev(nfl, targets, start, nbr, pos); t_rev = time.perf_counter() - t1
     n = nbr.size
     P = np.zeros((n, 6))
