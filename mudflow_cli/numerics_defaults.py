@@ -1,17 +1,47 @@
-"""Code defaults of numerical choices that are still being decided on evidence, in one place
-for the case file (config/case.py) and the engine (engine/solver.py EngineOptions), which both
-read them from here (a leaf module: no imports).
+"""Code defaults of the numerical choices of issue 21, in one place for the case file
+(config/case.py) and the engine (engine/solver.py EngineOptions), which both resolve ``"auto"``
+here (a leaf module: no imports).
 
-WALL_SHEAR: numerics.wall_shear, the viscous wall term of Morris wall particles (docs/equations.md,
-"Wall shear-stress closure"): "particles" is the paper's reading (the wall particles' viscous
-pairs with the velocities of eq. 10), "closure" the wall shear-stress closure of eqs. WS1-WS4.
-PAIR_VISCOSITY: numerics.pair_viscosity, the viscosity of a fluid pair in eqs. 4 and 6:
-"harmonic" as printed (the harmonic mean of the particles' eta), "chord" the pair's own
-(eqs. PV1-PV3).
-VISCOUS_NORMALISATION: numerics.viscous_normalisation, the viscous pair terms divided by the
-kernel's discrete second moment (eq. PV4); false as printed.
+The default of each is ``"auto"``: the option that converges where the form it acts on exists,
+the paper's reading where it does not (docs/equations.md, "Wall shear-stress closure and pair
+viscosity"; measured in benchmarks/README.md, "Sim 10 with the yielded-layer options"):
+
+- numerics.wall_shear, the viscous wall term of Morris wall particles: "closure" (the wall
+  shear-stress closure of eqs. WS1-WS4) with boundary = "morris" where the pair viscosity is
+  the chord rule; "particles" (the paper's reading: the wall particles' viscous pairs with the
+  velocities of eq. 10) otherwise: Monaghan-Kajtar walls have no viscous wall pairs to replace,
+  and the closure beside harmonic pairs lets a layer below the yield stress slide (a creeping
+  film 15x too fast, eqs. 4 and 6; benchmarks/README.md, "The defaults of 0.3.0"), and eq. 5
+  with the closure was not measured.
+- numerics.pair_viscosity, the viscosity of a fluid pair in eqs. 4 and 6: "chord" (the pair's
+  own, eqs. PV1-PV3) with momentum = "morris" or "cleary"; "harmonic" (as printed) with eq. 5,
+  which has no pair viscosity.
+- numerics.viscous_normalisation, the viscous pair terms divided by the kernel's discrete second
+  moment (eq. PV4): true with eqs. 4 and 6, false with eq. 5.
 """
 
-WALL_SHEAR = "particles"
-PAIR_VISCOSITY = "harmonic"
-VISCOUS_NORMALISATION = False
+AUTO = "auto"
+PAPER_READING = {"wall_shear": "particles", "pair_viscosity": "harmonic",
+                 "viscous_normalisation": False}
+
+
+def resolved_wall_shear(value, boundary, pair_viscosity):
+    """numerics.wall_shear with "auto" replaced: "closure" on Morris walls beside the chord pair
+    viscosity (`pair_viscosity` resolved), else "particles"."""
+    if value != AUTO:
+        return value
+    return "closure" if boundary == "morris" and pair_viscosity == "chord" else "particles"
+
+
+def resolved_pair_viscosity(value, momentum):
+    """numerics.pair_viscosity with "auto" replaced: "chord" for eqs. 4 and 6, else "harmonic"."""
+    if value != AUTO:
+        return value
+    return "harmonic" if momentum == "stress" else "chord"
+
+
+def resolved_viscous_normalisation(value, momentum):
+    """numerics.viscous_normalisation with "auto" replaced: true for eqs. 4 and 6, else false."""
+    if value != AUTO:
+        return value
+    return momentum != "stress"

@@ -414,14 +414,59 @@ def test_hash_is_the_sha256_of_the_canonical_toml_with_default_threads():
     # density filter at their defaults: the hashes of cases written before the keys existed stay
     expected_text = case_to_toml(validate_case(minimal(), SRC))
     for line in ("checkpoint_interval = 300.0", "neighbour_skin = 0.2", 'density_filter = "none"',
-                 "density_filter_interval = 30", 'wall_shear = "particles"',
-                 'pair_viscosity = "harmonic"', "viscous_normalisation = false"):
+                 "density_filter_interval = 30"):
         assert line + "\n" in expected_text
         expected_text = expected_text.replace(line + "\n", "")
     assert "checkpoint_interval" not in expected_text and "neighbour_skin" not in expected_text
-    assert "density_filter" not in expected_text and "wall_shear" not in expected_text
+    assert "density_filter" not in expected_text
+    # the issue-21 options' "auto" defaults are resolved (Morris walls, eq. 4) and hashed
+    for line in ('wall_shear = "closure"', 'pair_viscosity = "chord"', "viscous_normalisation = true"):
+        assert line + "\n" in expected_text
     assert case_sha256(c) == hashlib.sha256(expected_text.encode()).hexdigest()
     assert c.run.threads == 3 and c.run.checkpoint_interval == 5.0  # the case is not modified
+
+
+def test_the_papers_reading_of_the_viscous_options_keeps_the_hash_of_runs_before_them():
+    """A case that asks for the paper's reading of the three issue-21 options hashes as every
+    run before the options existed (they are left out at those values), so those runs keep
+    their ids; the "auto" default resolves to other values and takes new ids."""
+    import hashlib
+
+    paper = validate_case(with_(minimal(), numerics__wall_shear="particles",
+                                numerics__pair_viscosity="harmonic",
+                                numerics__viscous_normalisation=False), SRC)
+    text = case_to_toml(paper)
+    for line in ('wall_shear = "particles"', 'pair_viscosity = "harmonic"',
+                 "viscous_normalisation = false", "checkpoint_interval = 300.0",
+                 "neighbour_skin = 0.2", 'density_filter = "none"', "density_filter_interval = 30"):
+        assert line + "\n" in text
+        text = text.replace(line + "\n", "")
+    assert case_sha256(paper) == hashlib.sha256(text.encode()).hexdigest()
+    assert case_sha256(validate_case(minimal(), SRC)) != case_sha256(paper)
+
+
+@pytest.mark.parametrize("boundary, momentum, expected", [
+    ("morris", "morris", ("closure", "chord", True)),
+    ("morris", "cleary", ("closure", "chord", True)),
+    ("morris", "stress", ("particles", "harmonic", False)),
+    ("monaghan", "morris", ("particles", "chord", True)),
+    ("monaghan", "stress", ("particles", "harmonic", False)),
+])
+def test_auto_viscous_options_resolve_to_the_forms_the_case_has(boundary, momentum, expected):
+    """"auto" (the default) is the option where the form it replaces exists (the pair viscosity
+    of eqs. 4 and 6; Morris wall pairs beside the chord rule), the paper's reading where it does
+    not; an explicit value is kept."""
+    for raw in (with_(minimal(), numerics__boundary=boundary, numerics__momentum=momentum),
+                with_(minimal(), numerics__boundary=boundary, numerics__momentum=momentum,
+                      numerics__wall_shear="auto", numerics__pair_viscosity="auto",
+                      numerics__viscous_normalisation="auto")):
+        n = validate_case(raw, SRC).numerics
+        assert (n.wall_shear, n.pair_viscosity, n.viscous_normalisation) == expected
+    n = validate_case(with_(minimal(), numerics__wall_shear="linear",
+                            numerics__viscous_normalisation=False), SRC).numerics
+    assert (n.wall_shear, n.pair_viscosity, n.viscous_normalisation) == ("linear", "chord", False)
+    n = validate_case(with_(minimal(), numerics__pair_viscosity="harmonic"), SRC).numerics
+    assert (n.wall_shear, n.pair_viscosity, n.viscous_normalisation) == ("particles", "harmonic", True)
 
 
 # ----------------------------------------------------------------------------- observations

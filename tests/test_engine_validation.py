@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mudflow_cli.engine import Engine, EngineOptions
+from mudflow_cli.numerics_defaults import PAPER_READING
 from sph_cases import (channel, hb_ideal_profile, hb_regularised_profile, newtonian_options,
                        poiseuille_series, tank)
 
@@ -68,7 +69,9 @@ def test_poiseuille_profile_is_symmetric(poiseuille_history):
 
 def test_morris1997_walls_reproduce_uniform_shear_exactly():
     """Morris's rule v_f - v_b = theta v_f, uncapped, is the linear continuation of the velocity:
-    a Couette profile u = G y next to the bed feels no net viscous force, in every layer."""
+    a Couette profile u = G y next to the bed feels no net viscous force, in every layer. (A
+    property of the wall particles' viscous pairs: the paper's wall reading, not the default
+    wall closure, whose Couette flow is tests/test_wall_shear.py's.)"""
     n, dp, rho0, nu, F = 20, 5e-5, 1000.0, 1e-6, 2e-4
     parts, L = channel(n, 12, dp, 4, rho0)
     nf = parts.n_fluid
@@ -76,7 +79,8 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
     parts.u[:nf] = 0.1 * np.minimum(y, L - y)          # shear away from each wall
     opts = newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0, momentum="morris",
                              wall_velocity="morris1997", theta_max=1e9,
-                             periodic_x=(0.0, 12 * dp), viscous_scheme="explicit")
+                             periodic_x=(0.0, 12 * dp), viscous_scheme="explicit",
+                             **PAPER_READING)
     engine = Engine(parts, opts)
     near_wall = np.minimum(y, L - y) < 3 * dp           # three layers next to each wall
     ax = engine.input_order(engine.ax)
@@ -85,7 +89,7 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
     printed = Engine(parts, newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0,
                                               momentum="morris", theta_max=1e9,
                                               periodic_x=(0.0, 12 * dp),
-                                              viscous_scheme="explicit"))
+                                              viscous_scheme="explicit", **PAPER_READING))
     first = np.minimum(y, L - y) < dp
     assert np.all(printed.input_order(printed.ax)[first] < F - 0.01 * nu * 0.1 / dp)
 

@@ -205,29 +205,55 @@ def test_one_and_two_threads_give_the_same_bits_implicit():
             assert np.array_equal(p, q)
 
 
-@pytest.mark.parametrize("variant", [
-    {},                                                         # Sim 10's model: eq. 6
-    {"numerics.momentum": "cleary"},                            # eq. 4 (Sims 3-8)
-    {"numerics.momentum": "stress", "numerics.density_diffusion": "none",
-     "numerics.artificial_viscosity": {"alpha": 0.1, "beta": 0.0}},   # eq. 5 (Sim 1)
-], ids=["eq6", "eq4", "eq5"])
-def test_flume_arrival_times_implicit_within_one_percent_of_explicit(tmp_path, variant):
-    """The product's answer, the front arrival time at each gauge, on the tiny Laigle–Coussot
-    flume (dp = 8 mm, gauges at 5, 10, 15 cm sampled every ms), implicit against explicit.
-    Measured: within 0.32 % at every gauge for all three forms, at 2.6-7.8x fewer steps."""
+def _tiny_flume_runs(tmp_path, variant, implicit_overrides=()):
+    """The tiny Laigle–Coussot flume (dp = 8 mm, gauges at 5, 10, 15 cm sampled every ms) with
+    `variant`, explicit and implicit (plus `implicit_overrides`): (explicit, implicit) records."""
     from mudflow_cli.config.case import load_case
     from mudflow_cli.simulation import simulate
     from sph_cases import tiny_flume_toml
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_flume_toml(dp=0.008, end_time=1.0, stop_after=0.0)
                     .replace("interval = 0.01", "interval = 0.001"))
-    runs = {scheme: simulate(load_case(path, dict(variant, **{"numerics.viscous_scheme": scheme})),
+    extra = {"explicit": {}, "implicit": dict(implicit_overrides)}
+    runs = {scheme: simulate(load_case(path, dict(variant, **extra[scheme],
+                                                  **{"numerics.viscous_scheme": scheme})),
                              threads=1) for scheme in ("explicit", "implicit")}
     explicit, implicit = runs["explicit"], runs["implicit"]
     assert explicit.status == implicit.status == "ok"
     assert np.all(np.isfinite(explicit.arrival_time))
+    return explicit, implicit
+
+
+EQ4 = {"numerics.momentum": "cleary"}                          # eq. 4 (Sims 3-8)
+
+
+@pytest.mark.parametrize("variant", [
+    {},                                                         # Sim 10's model: eq. 6
+    pytest.param(EQ4, marks=pytest.mark.xfail(strict=True, reason=(
+        "issue 21, item 1, open for eq. 4: with the defaults of 0.3.0 (chord pairs, eq. PV4, "
+        "the wall closure) the implicit step puts G1 1.31 % late at the acoustic step (0.05 % "
+        "at cfl 0.1); the paper's reading 0.33 %"))),
+    {"numerics.momentum": "stress", "numerics.density_diffusion": "none",
+     "numerics.artificial_viscosity": {"alpha": 0.1, "beta": 0.0}},   # eq. 5 (Sim 1)
+], ids=["eq6", "eq4", "eq5"])
+def test_flume_arrival_times_implicit_within_one_percent_of_explicit(tmp_path, variant):
+    """The product's answer, the front arrival time at each gauge, on the tiny Laigle–Coussot
+    flume, implicit against explicit, the defaults otherwise. Measured with the paper's reading:
+    within 0.32 % at every gauge for all three forms, at 2.6-7.8x fewer steps; with the defaults
+    of 0.3.0: eq. 6 and 5 within 1 %, eq. 4 1.31 % at G1 (xfail)."""
+    explicit, implicit = _tiny_flume_runs(tmp_path, variant)
     assert np.all(np.abs(implicit.arrival_time / explicit.arrival_time - 1) <= 0.01)
     assert implicit.steps * 2 < explicit.steps
+
+
+def test_eq4_implicit_time_error_is_gone_at_half_the_acoustic_step(tmp_path):
+    """The eq.-4 gap of the test above is the implicit step's time error: at cfl 0.1 (force_cfl
+    halved too) every gauge is within 0.2 % of the explicit scheme (measured 0.05, 0.06, 0.06 %;
+    0.01 % at cfl 0.05), still at 3.9x fewer steps."""
+    explicit, implicit = _tiny_flume_runs(tmp_path, EQ4, {"numerics.cfl": 0.1,
+                                                          "numerics.force_cfl": 0.125})
+    assert np.all(np.abs(implicit.arrival_time / explicit.arrival_time - 1) <= 0.002)
+    assert implicit.steps * 3 < explicit.steps
 
 
 def _mk_channel(seed=5, n=12, dp=0.01, length=16):

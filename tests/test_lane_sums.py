@@ -13,6 +13,7 @@ import pytest
 from numba import njit
 
 from mudflow_cli.config.case import load_case
+from mudflow_cli.numerics_defaults import PAPER_READING
 from mudflow_cli.engine import Engine, rates
 from mudflow_cli.engine import implicit_viscosity as iv
 from mudflow_cli.engine.rheology import hb_viscosity, shear_rate
@@ -216,11 +217,15 @@ def operator_emulated(n_fluid, targets, ff_start, ff_end, ff_cl, ff_coef, fsrc, 
 
 @pytest.fixture(scope="module", params=["explicit", "implicit"])
 def flowing(request, tmp_path_factory):
-    """A tiny Laigle–Coussot flume (the default scheme but for `viscous_scheme`) 0.1 s after the
-    gate opened, with its last force evaluation's slots and lists."""
+    """A tiny Laigle–Coussot flume (the default scheme but for `viscous_scheme`, and the paper's
+    reading of the wall shear, pair viscosity and normalisation, which the emulations below
+    implement; the options' lane code is held to closed forms in tests/test_wall_shear.py and
+    tests/test_pair_viscosity.py) 0.1 s after the gate opened, with its last force evaluation's
+    slots and lists."""
     path = tmp_path_factory.mktemp("lanes") / "tiny.toml"
     path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
-    case = load_case(path, [f"numerics.viscous_scheme={request.param}"])
+    case = load_case(path, {"numerics.viscous_scheme": request.param,
+                            **{f"numerics.{k}": v for k, v in PAPER_READING.items()}})
     parts, flume = build_particles(case)
     e = Engine(parts, engine_options(case, flume))
     while e.time < 0.1:

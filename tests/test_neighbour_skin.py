@@ -32,7 +32,9 @@ def test_two_skins_give_the_same_flow_to_round_off(tmp_path):
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_flume_toml(dp=DP, end_time=0.3))
     thin, thick = run_to(path, 0.2, 0.25), run_to(path, 0.35, 0.25)
-    assert thin.steps == thick.steps and thin.time == thick.time
+    # the time is the sum of steps set by the state (its vmax, |a|max), so it carries the
+    # flow's round-off too (3.5e-14 relative after 600 steps with the 0.3.0 defaults)
+    assert thin.steps == thick.steps and thin.time == pytest.approx(thick.time, rel=1e-12)
     assert thick.rebuilds < thin.rebuilds            # the skin reached the engine: fewer rebuilds
     assert thick.ff_cl.size > thin.ff_cl.size        # ... of longer lists
     for name in ("x", "y", "u", "v"):

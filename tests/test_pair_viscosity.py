@@ -16,6 +16,7 @@ from mudflow_cli.engine.momentum import chord_rate_lanes, moment_factor_lanes
 from mudflow_cli.engine.rheology import chord_viscosity_lanes, hb_viscosity
 from mudflow_cli.engine.simd import LANES, vload, vsplat, vstore
 from mudflow_cli.errors import UserError
+from mudflow_cli.numerics_defaults import PAPER_READING
 from sph_cases import channel, newtonian_options, poiseuille_series, tiny_flume_toml
 from test_engine_conservation import periodic_box
 
@@ -171,11 +172,27 @@ def _poiseuille_steady(**kw):
     return 100 * float(np.sqrt(np.mean((u - exact) ** 2) / np.mean(exact ** 2)))
 
 
+@pytest.mark.parametrize("momentum, walls, expected", [
+    ("morris", "morris", (2, 1, True)), ("cleary", "morris", (2, 1, True)),
+    ("stress", "morris", (0, 0, False)), ("morris", "monaghan", (0, 1, True)),
+    ("morris", "harmonic pairs", (0, 0, True))])
+def test_engine_resolves_auto_as_the_case_file_does(momentum, walls, expected):
+    """EngineOptions' "auto" (its default) gives the engine the options numerics_defaults names:
+    closure (2) on Morris walls beside chord pairs (1) and PV4 with eqs. 4 and 6; the paper's
+    reading (0, 0, false) where the form is absent."""
+    parts, _ = channel(6, 4, 1e-3, 4, 1000.0)
+    extra = {"pair_viscosity": "harmonic"} if walls == "harmonic pairs" else {}
+    opts = newtonian_options(1e-3, 1.5, 1000.0, 1e-6, 1.0, 0.0, 0.0, momentum=momentum,
+                             boundary="monaghan" if walls == "monaghan" else "morris", **extra)
+    m = Engine(parts, opts).model
+    assert (m.wall_shear, m.pair_viscosity, m.normalise) == expected
+
+
 def test_poiseuille_with_the_levers_is_within_the_lattice_error():
     """Measured (implicit, 1 s, nearly steady): eq. 10's wall pairs 2.6 %; the closure with the
     normalisation (eq. PV4 removes the lattice's 1 % second-moment deficit; the chord rule is
     eq. 6 itself for a Newtonian fluid) 0.5 %, 0.24 % with the linear continuation in pass 1."""
-    assert _poiseuille_steady() > 2.0
+    assert _poiseuille_steady(**PAPER_READING) > 2.0
     levers = dict(wall_shear="closure", pair_viscosity="chord", viscous_normalisation=True)
     assert _poiseuille_steady(**levers) < 1.0
     assert _poiseuille_steady(wall_velocity="morris1997", theta_max=1e9, **levers) < 0.5

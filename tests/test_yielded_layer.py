@@ -10,7 +10,8 @@ U_p = n/(n+1) (rho g sin(theta) / K)^(1/n) delta^((n+1)/n) = 16.71 mm/s; the exa
 film of the implemented model (eq. 2 with B = 10 s, capped) moves 4.04 % faster (17.38 mm/s).
 The layer starts at the exact regularised profile and relaxes to the SPH steady state; the plug
 speed is the top row's mean u, sampled every 0.01 s over the second half of the run. The
-engine's defaults (eq. 6, eq. 10 walls, implicit viscous step) plus eq. 9, as the case file.
+engine's defaults (eq. 6, Morris walls with the wall shear-stress closure, the chord pair
+viscosity and eq. PV4, implicit viscous step) plus eq. 9, as the case file.
 """
 
 import math
@@ -68,27 +69,15 @@ def test_closed_forms_of_the_yielded_layer():
         assert (reg / ideal - 1) * b == pytest.approx(0.404, rel=0.01)
 
 
-def test_yielded_layer_plug_speed_today(layers):
-    """Measured (2026-12-18, this set-up): plug speed -80.6 % of U_p at delta/dp = 2 and
-    -40.7 % at delta/dp = 4 (benchmark, 1 s: -82.6, -42.5 %; -90 % at 1, -61 % at 3, -20 % at
-    6; the explicit viscous step gives the same to 1-2 points, so this is a spatial error). The
-    bed row's viscous balance on the *exact* profile is -5.2 g sin(theta) at every resolution
-    (the wall pairs, eq. 10 with theta_max = 1.5, brake too hard), so the bed rows lock. The
-    tolerances are today's errors plus about 4 points (the samples' spread is 0.4 and 1.7 %):
-    a worse engine fails, a better one passes, and the strict test below flips."""
-    err = {k: speed / ideal - 1 for k, (speed, ideal, _) in layers.items()}
-    assert -0.85 <= err[2] < 0.0 and -0.45 <= err[4] < 0.0
-    assert abs(err[4]) < 0.6 * abs(err[2])            # the error shrinks with resolution
-
-
-@pytest.mark.xfail(strict=True, reason="issue 21 target not met yet: the bed rows of a yielded "
-                   "layer a few dp thick lock (-81 % at delta/dp = 2, -43 % at 4 against the "
-                   "regularised film)")
 def test_yielded_layer_plug_speed_target(layers):
     """Issue 21's target: within 3 % at delta/dp = 2 and 1 % at delta/dp = 4, against the exact
     regularised plug speed (what a consistent discretisation of eq. 2 with B = 10 s converges
-    to; it lies 4.04 % above the closed form, so against the closed form 1 % needs a larger B)."""
+    to; it lies 4.04 % above the closed form, so against the closed form 1 % needs a larger B).
+    Met by the defaults of 0.3.0 (the wall closure, the chord pair viscosity, eq. PV4). Measured
+    (2026-12-18, this set-up): -2.5 % at 2, -0.3 % at 4; with the paper's reading -81 % and
+    -43 % (the bed rows lock: benchmarks/README.md, "yielded_layer.py")."""
     speed2, _, reg2 = layers[2]
     speed4, _, reg4 = layers[4]
     assert abs(speed2 / reg2 - 1) <= 0.03
     assert abs(speed4 / reg4 - 1) <= 0.01
+    assert abs(speed4 / reg4 - 1) < abs(speed2 / reg2 - 1)      # the error shrinks with dp

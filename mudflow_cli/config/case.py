@@ -165,18 +165,22 @@ class NumericsSection(TomlModel):
     boundary: Literal["morris", "monaghan"] = "morris"
     wall_velocity: Literal["extrapolated", "zero", "morris1997", "adami"] = "extrapolated"
     theta_max: float = Field(1.5, ge=1, description="theta_max of eq. 10")
-    wall_shear: Literal["particles", "linear", "closure"] = Field(
-        numerics_defaults.WALL_SHEAR, description="viscous wall term of Morris walls: the wall "
-        "particles' pairs with the velocities of eq. 10 (particles), or the wall shear-stress "
-        "closure tau_w = eta(gdot_w) gdot_w from the nearest particle's slip (eqs. WS1-WS4; "
-        "closure: gdot_w from its speed and shear rate, linear: from its speed only)")
-    pair_viscosity: Literal["harmonic", "chord"] = Field(
-        numerics_defaults.PAIR_VISCOSITY, description="viscosity of a fluid pair in eqs. 4 and 6: "
-        "the harmonic mean of the particles' (harmonic, as printed) or the pair's own mean stress "
-        "over its chord shear rate (chord, eqs. PV1-PV3)")
-    viscous_normalisation: bool = Field(
-        numerics_defaults.VISCOUS_NORMALISATION, description="divide the viscous pair terms of "
-        "eqs. 4 and 6 by the kernel's discrete second moment tr(M)/2 (eq. PV4; false as printed)")
+    wall_shear: Literal["auto", "particles", "linear", "closure"] = Field(
+        numerics_defaults.AUTO, description="viscous wall term of Morris walls: the wall "
+        "particles' pairs with the velocities of eq. 10 (particles, the paper's reading), or the "
+        "wall shear-stress closure tau_w = eta(gdot_w) gdot_w from the nearest particle's slip "
+        "(eqs. WS1-WS4; closure: gdot_w from its speed and shear rate, linear: from its speed "
+        "only); auto = closure with boundary = 'morris' and the chord pair viscosity, particles "
+        "otherwise")
+    pair_viscosity: Literal["auto", "harmonic", "chord"] = Field(
+        numerics_defaults.AUTO, description="viscosity of a fluid pair in eqs. 4 and 6: the "
+        "harmonic mean of the particles' (harmonic, as printed) or the pair's own mean stress "
+        "over its chord shear rate (chord, eqs. PV1-PV3); auto = chord with momentum = 'morris' "
+        "or 'cleary', harmonic with 'stress'")
+    viscous_normalisation: bool | Literal["auto"] = Field(
+        numerics_defaults.AUTO, description="divide the viscous pair terms of eqs. 4 and 6 by the "
+        "kernel's discrete second moment tr(M)/2 (eq. PV4; false as printed); auto = true with "
+        "momentum = 'morris' or 'cleary', false with 'stress'")
     monaghan_strength: float = Field(
         0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
@@ -210,6 +214,14 @@ class NumericsSection(TomlModel):
 
     @pydantic.model_validator(mode="after")
     def _viscous_options_need_their_forms(self):
+        # "auto" is resolved here, so the resolved case, its TOML and its hash hold the option
+        # the run computes with (numerics_defaults)
+        self.pair_viscosity = numerics_defaults.resolved_pair_viscosity(self.pair_viscosity,
+                                                                        self.momentum)
+        self.wall_shear = numerics_defaults.resolved_wall_shear(self.wall_shear, self.boundary,
+                                                                self.pair_viscosity)
+        self.viscous_normalisation = numerics_defaults.resolved_viscous_normalisation(
+            self.viscous_normalisation, self.momentum)
         if self.wall_shear != "particles" and self.boundary != "morris":
             raise ValueError(f"wall_shear = '{self.wall_shear}' replaces the viscous pairs of Morris "
                              "wall particles: it needs boundary = 'morris'")

@@ -92,9 +92,9 @@ class EngineOptions:
     wall_contact: float = 0.1               # eq. W3 contact distance / dp (boundary.py); 0 = off
     density_filter: str = "none"            # "none" | "shepard" (continuity.shepard_filter)
     density_filter_interval: int = 30       # steps between two filter passes
-    wall_shear: str = numerics_defaults.WALL_SHEAR   # "particles" | "linear" | "closure" (WS1-4)
-    pair_viscosity: str = numerics_defaults.PAIR_VISCOSITY   # "harmonic" | "chord" (PV1-PV3)
-    viscous_normalisation: bool = numerics_defaults.VISCOUS_NORMALISATION   # eq. PV4
+    wall_shear: str = numerics_defaults.AUTO   # "particles" | "linear" | "closure" (WS1-4) | "auto"
+    pair_viscosity: str = numerics_defaults.AUTO   # "harmonic" | "chord" (PV1-PV3) | "auto"
+    viscous_normalisation: bool | str = numerics_defaults.AUTO   # eq. PV4; "auto"
 
 
 @dataclass
@@ -173,13 +173,18 @@ class Engine:
             raise ValueError("density_filter must be 'none' or 'shepard'")
         if o.density_filter != "none" and not self.staggered:
             raise ValueError("density_filter needs the staggered density update")
-        if o.wall_shear not in WALL_SHEAR:
-            raise ValueError(f"wall_shear must be one of {tuple(WALL_SHEAR)}")
-        self.wall_shear = WALL_SHEAR[o.wall_shear]
-        if o.pair_viscosity not in PAIR_VISCOSITY:
-            raise ValueError(f"pair_viscosity must be one of {tuple(PAIR_VISCOSITY)}")
-        self.chord_pairs = (PAIR_VISCOSITY[o.pair_viscosity] == momentum.PAIR_CHORD
+        pair_viscosity = numerics_defaults.resolved_pair_viscosity(o.pair_viscosity, o.momentum)
+        if pair_viscosity not in PAIR_VISCOSITY:
+            raise ValueError(f"pair_viscosity must be one of {tuple(PAIR_VISCOSITY)} or 'auto'")
+        wall_shear = numerics_defaults.resolved_wall_shear(o.wall_shear, o.boundary,
+                                                           pair_viscosity)
+        if wall_shear not in WALL_SHEAR:
+            raise ValueError(f"wall_shear must be one of {tuple(WALL_SHEAR)} or 'auto'")
+        self.wall_shear = WALL_SHEAR[wall_shear]
+        self.chord_pairs = (PAIR_VISCOSITY[pair_viscosity] == momentum.PAIR_CHORD
                             and self.momentum != momentum.STRESS)
+        normalise = numerics_defaults.resolved_viscous_normalisation(o.viscous_normalisation,
+                                                                     o.momentum)
         self.dt_prev = 0.0                           # staggered: the previous step [s]
         self.viscous_solver = (ViscousSolver(n, o.viscous_tolerance, o.viscous_max_iterations)
                                if self.implicit else None)
@@ -216,8 +221,8 @@ class Engine:
             boundary=self.boundary, wall_mode=self.wall_mode, theta_max=o.theta_max,
             mk_k_over_beta=o.mk_strength / o.mk_beta, impedance=WALL_IMPEDANCE[o.wall_impedance],
             wall_shear=self.wall_shear, wall_floor=WALL_SHEAR_FLOOR * o.dp,
-            pair_viscosity=PAIR_VISCOSITY[o.pair_viscosity],
-            normalise=o.viscous_normalisation)
+            pair_viscosity=PAIR_VISCOSITY[pair_viscosity],
+            normalise=normalise)
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._buffers = {}                           # work buffers (`_buffer`), not state
@@ -421,7 +426,7 @@ class Engine:
                                   self.tyy, self.support, eta_wall, d_wall, *grad)
         if self.chord_pairs:                # eqs. PV1-PV3 read the neighbours' L and gdot
             self._to_slots(**dict(zip(("lxx", "lxy", "lyx", "lyy", "gdot"), grad)))
-        if self.chord_pairs or self.o.viscous_normalisation:
+        if self.chord_pairs or self.model.normalise:
             self._to_slots(supp=self.support)   # (and the target's own, at its slot)
         if self.staggered and dt_density > 0.0:
             integrate.advance_density(self.nf, self.kind, rho, self.drho, dt_density)
