@@ -111,19 +111,17 @@ def load_case(path: PathLike, set: Any = None) -> CaseConfig:
 
 def _case(case: Any, set_: Any) -> CaseConfig:
     """A path (loaded with `set_`) or a CaseConfig (`set_` applied to a copy)."""
-    from mudflow_cli.config.case import CaseConfig, case_to_toml, validate_case
+    from mudflow_cli.config.case import CaseConfig, editable_raw, validate_case
 
     if not isinstance(case, CaseConfig):
         return load_case(_path(case, "case", "case file"), set_)
     items = _items(set_)
     if not items:
         return case
-    import tomllib
-
     from mudflow_cli.config.loading import apply_overrides
 
     source = f"case {case.case.name!r}"
-    raw = apply_overrides(tomllib.loads(case_to_toml(case)), items, source)
+    raw = apply_overrides(editable_raw(case), items, source)
     return validate_case(raw, source, [i.partition("=")[0].strip() for i in items])
 
 

@@ -445,6 +445,31 @@ def test_the_papers_reading_of_the_viscous_options_keeps_the_hash_of_runs_before
     assert case_sha256(validate_case(minimal(), SRC)) != case_sha256(paper)
 
 
+def test_a_resolved_case_takes_overrides_of_the_forms_its_options_depend_on():
+    """A resolved case (chord, PV4, closure: "auto" on eq. 6 and Morris walls) given
+    momentum = "stress" or boundary = "monaghan" (mudflow_cli.run(case, set=...)) re-resolves
+    the options instead of failing on "chord needs eq. 4 or 6"; an explicit paper's reading is
+    kept as written."""
+    from mudflow_cli.config.case import editable_raw
+
+    default = validate_case(minimal(), SRC)
+    stress = validate_case(apply_overrides(editable_raw(default), {"numerics.momentum": "stress"},
+                                           SRC), SRC).numerics
+    assert (stress.wall_shear, stress.pair_viscosity, stress.viscous_normalisation) == (
+        "particles", "harmonic", False)
+    mk = validate_case(apply_overrides(editable_raw(default), {"numerics.boundary": "monaghan"},
+                                       SRC), SRC).numerics
+    assert (mk.wall_shear, mk.pair_viscosity, mk.viscous_normalisation) == ("particles", "chord", True)
+    paper = validate_case(with_(minimal(), numerics__wall_shear="particles",
+                                numerics__pair_viscosity="harmonic",
+                                numerics__viscous_normalisation=False), SRC)
+    again = validate_case(apply_overrides(editable_raw(paper), {"numerics.dp": 0.004}, SRC), SRC)
+    assert case_sha256(again) == case_sha256(validate_case(
+        with_(minimal(), numerics__wall_shear="particles", numerics__pair_viscosity="harmonic",
+              numerics__viscous_normalisation=False, numerics__dp=0.004), SRC))
+    assert editable_raw(default)["numerics"]["wall_shear"] == "auto"
+
+
 @pytest.mark.parametrize("boundary, momentum, expected", [
     ("morris", "morris", ("closure", "chord", True)),
     ("morris", "cleary", ("closure", "chord", True)),

@@ -67,6 +67,16 @@ _WALL_VELOCITY = {
 }
 
 
+def _pair_terms(n) -> str:
+    """" Pair viscosity ..." for eqs. 4 and 6: the chord rule or the harmonic mean, and eq. PV4."""
+    if n.momentum == "stress":
+        return ""
+    rule = ("the pair's own from its chord shear rate (eqs. PV1-PV3)" if n.pair_viscosity == "chord"
+            else "the harmonic mean of the particles' (as printed)")
+    norm = ", divided by the kernel's second moment (eq. PV4)" if n.viscous_normalisation else ""
+    return f" Pair viscosity: {rule}{norm}."
+
+
 def case_summary(case: CaseConfig) -> str:
     """One paragraph: material, geometry, gauges, numerics, initial time-step limits, hash."""
     m, g, n = case.material, case.geometry, case.numerics
@@ -113,6 +123,9 @@ def case_summary(case: CaseConfig) -> str:
     art = "off" if av.alpha == 0 and av.beta == 0 else f"alpha = {av.alpha:g}, beta = {av.beta:g} (eq. 8)"
     if n.boundary == "morris":
         walls = f"Morris wall particles with {_WALL_VELOCITY[n.wall_velocity].format(n.theta_max)}"
+        if n.wall_shear != "particles":
+            walls += (f", their viscous term the wall shear-stress closure ({n.wall_shear}, "
+                      "eqs. WS1-WS4)")
     else:
         walls = f"Monaghan-Kajtar boundary forces (K = {n.monaghan_strength:g} g H)"
     text = (
@@ -122,7 +135,7 @@ def case_summary(case: CaseConfig) -> str:
         f"{g.slope:g} (theta = {theta:.2f} deg), {g.flume_length:g} m flume ({'closed' if g.end_wall else 'open'} end). "
         f"{len(case.gauges)} gauge(s): {gauges}; arrival at depth >= {case.gauge_settings.threshold:g} m. "
         f"dp = {n.dp:g} m, h = {h:.4g} m, c = {c:.4g} m/s (eq. 7, M = {n.mach:g}); momentum {_MOMENTUM[n.momentum]}, "
-        f"density {density}, artificial viscosity {art}, {walls}. {scheme} Runs to {case.run.end_time:g} s at most, "
+        f"density {density}, artificial viscosity {art}, {walls}.{_pair_terms(n)} {scheme} Runs to {case.run.end_time:g} s at most, "
         f"stopping {case.run.stop_after_last_arrival:g} s after the last arrival."
     )
     if case.observations is not None:
@@ -149,31 +162,41 @@ def cap_line(case: CaseConfig) -> str:
             f"B and never acts inside the flowing layer.")
 
 
-# Particles per h_stop below which the yielded layer is known to lock: a yielded (sheared) layer
-# thinner than 2-3 dp stays locked, the shear rate being a kernel average over 2h = 3 dp
-# (docs/laigle-coussot.md, "Resolution convergence"; benchmarks/README.md, viscoplastic
-# "threshold" runs: h = h_stop + k dp moves at 3-43 % of the exact film speed for k <= 2, at
-# 65-96 % for k = 3); the sheared layer under Sim 10's plug is 5-13 mm at G2 and G3, about 1-2
-# h_stop (6.7 mm). The upper end of 2-3 is used. To be updated from the yielded-layer study.
+# Particles per h_stop below which the yielded layer is known to lock, with the paper's reading
+# of the viscous wall and pair terms: a yielded (sheared) layer thinner than 2-3 dp stays locked,
+# the shear rate being a kernel average over 2h = 3 dp (docs/laigle-coussot.md, "Resolution
+# convergence"; benchmarks/README.md, viscoplastic "threshold" runs: h = h_stop + k dp moves at
+# 3-43 % of the exact film speed for k <= 2, at 65-96 % for k = 3); the sheared layer under
+# Sim 10's plug is 5-13 mm at G2 and G3, about 1-2 h_stop (6.7 mm). The upper end of 2-3 is used.
 MIN_PARTICLES_PER_H_STOP = 3.0
+# ... and with the wall closure and the chord pair viscosity (the defaults of eqs. 4 and 6 since
+# 0.3.0): the yielded layer's plug is within 3.6 % of the regularised film at delta/dp = 2 and
+# overshoots by 31 % at 1 (benchmarks/README.md, "After"); Sim 10's G3 is converged from
+# dp = 2.9 mm, 2.3 particles per h_stop ("Sim 10 with the yielded-layer options").
+MIN_PARTICLES_PER_H_STOP_OPTIONS = 2.0
 
 
 def resolution_line(case: CaseConfig) -> str:
     """With a yield stress on a slope: h_stop = tau_c / (rho g sin theta) in particles (dp), and
-    a warning below MIN_PARTICLES_PER_H_STOP; "" otherwise."""
+    a warning below MIN_PARTICLES_PER_H_STOP (the paper's reading) or
+    MIN_PARTICLES_PER_H_STOP_OPTIONS (the wall closure with chord pairs); "" otherwise."""
     m, g, n = case.material, case.geometry, case.numerics
     if m.yield_stress <= 0 or g.slope <= 0:
         return ""
     h_stop = m.yield_stress / (m.density * g.gravity * math.sin(math.atan(g.slope)))
     per = h_stop / n.dp
+    options = n.wall_shear != "particles" and n.pair_viscosity == "chord"
+    least = MIN_PARTICLES_PER_H_STOP_OPTIONS if options else MIN_PARTICLES_PER_H_STOP
     text = (f"resolution: h_stop = tau_c / (rho g sin theta) = {1e3 * h_stop:.3g} mm = "
             f"{per:.2g} particles (dp = {1e3 * n.dp:g} mm).")
-    if per < MIN_PARTICLES_PER_H_STOP:
-        text += (f" Warning: below {MIN_PARTICLES_PER_H_STOP:g} particles per h_stop a yielded "
-                 f"layer of that thickness is known to lock (thinner than 2-3 dp: "
-                 f"docs/laigle-coussot.md, \"Resolution convergence\"): the arrival times are then "
-                 f"not converged in dp; dp <= {1e3 * h_stop / MIN_PARTICLES_PER_H_STOP:.2g} mm "
-                 f"gives {MIN_PARTICLES_PER_H_STOP:g}. Measure it with `mudsph convergence`.")
+    if per < least:
+        why = ("with the wall closure and chord pairs a yielded layer one particle thick moves "
+               "31 % too fast" if options else "a yielded layer of that thickness is known to "
+               "lock (thinner than 2-3 dp")
+        text += (f" Warning: below {least:g} particles per h_stop {why} "
+                 f"(docs/laigle-coussot.md, \"Resolution convergence\"): the arrival times are "
+                 f"then not converged in dp; dp <= {1e3 * h_stop / least:.2g} mm "
+                 f"gives {least:g}. Measure it with `mudsph convergence`.")
     return text
 
 

@@ -395,6 +395,27 @@ def cap_warning_line(case: CaseConfig, source: str, overrides: Iterable[str] = (
     return None if warning is None else f"{source}: {warning}"
 
 
+def editable_raw(case: CaseConfig) -> dict[str, Any]:
+    """The resolved case as a raw dict to apply overrides to and validate again: every value as
+    resolved, except that the issue-21 options whose value is what "auto" gives this case are
+    "auto" again, so that overriding momentum or boundary re-resolves them (a resolved "chord"
+    would not validate beside momentum = "stress")."""
+    import tomllib
+
+    raw = tomllib.loads(case_to_toml(case))
+    n = case.numerics
+    auto = numerics_defaults.AUTO
+    pair = numerics_defaults.resolved_pair_viscosity(auto, n.momentum)
+    resolved = {"pair_viscosity": pair,
+                "viscous_normalisation": numerics_defaults.resolved_viscous_normalisation(
+                    auto, n.momentum),
+                "wall_shear": numerics_defaults.resolved_wall_shear(auto, n.boundary, pair)}
+    for key, value in resolved.items():
+        if raw["numerics"].get(key) == value:
+            raw["numerics"][key] = auto
+    return raw
+
+
 def case_to_toml(case: CaseConfig) -> str:
     """The resolved case (every default filled in, None omitted) as TOML, in model field order.
 
