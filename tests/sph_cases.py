@@ -413,8 +413,8 @@ def yielded_layer(per_delta, delta, rho, tau_c, K, n, B, eta_cap, theta, g=9.81,
     Morris wall particles below (`incline_layer`), c = sqrt(g cos(theta) H) / mach. With
     `start_exact` the fluid starts at the exact regularised steady profile
     (`film_regularised_profile`), so the run only relaxes to the SPH steady state.
-    `options` go to EngineOptions (the engine's defaults otherwise: eq. 6, eq. 10 walls,
-    implicit viscous step). Returns (engine, info): info has dp, H, delta (of the rounded H),
+    `options` go to EngineOptions (the engine's defaults otherwise: eq. 6, eq. 10 walls with
+    the wall shear-stress closure, chord pairs and eq. PV4 since 0.3.0, implicit viscous step). Returns (engine, info): info has dp, H, delta (of the rounded H),
     h_stop, g_along, y0 (initial heights, input order)."""
     from mudflow_cli.engine import Engine, EngineOptions
     sin, cos = math.sin(theta), math.cos(theta)

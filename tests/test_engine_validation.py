@@ -32,13 +32,16 @@ U_PEAK = F_P * L_P ** 2 / (8 * NU_P)                  # 2.5e-5 m/s
 
 @pytest.fixture(scope="module", params=["extrapolated", "adami"])
 def poiseuille_history(request):
-    """Start-up with the paper's eq. 10 walls and with Adami et al.'s wall velocity."""
+    """Start-up with the paper's eq. 10 walls and with Adami et al.'s wall velocity (the wall
+    particles' viscous pairs: the paper's reading of the wall term, PAPER_READING; the default
+    wall closure's Poiseuille is tests/test_pair_viscosity.py's)."""
     n = 20
     dp = L_P / n
     parts, L = channel(n, 12, dp, 4, RHO_P)
     opts = newtonian_options(dp, 1.5, RHO_P, NU_P, 40 * U_PEAK, F_P, 0.0, momentum="morris",
                              wall_velocity=request.param, periodic_x=(0.0, 12 * dp),
-                             viscous_scheme="explicit")     # implicit: test_implicit_viscosity
+                             viscous_scheme="explicit",     # implicit: test_implicit_viscosity
+                             **PAPER_READING)
     engine = Engine(parts, opts)
     history = {}
     for t in (0.0225, 0.045, 0.1125, 1.0):

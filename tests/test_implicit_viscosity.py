@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mudflow_cli.engine import Engine, EngineOptions, ParticleArrays
+from mudflow_cli.numerics_defaults import PAPER_READING
 from sph_cases import (channel, hb_ideal_profile, hb_regularised_profile, newtonian_options,
                        poiseuille_series)
 from test_engine_conservation import periodic_box
@@ -27,7 +28,8 @@ def _sheared_channel(seed=4, n=12, dp=0.01):
     parts.rho[:nf] *= 1 + rng.uniform(-0.005, 0.005, nf)
     opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=1000.0, sound_speed=3.0, gravity=(0.5, -9.81),
                          consistency=0.8, flow_index=0.5, yield_stress=3.0, regularization=10.0,
-                         viscosity_cap=30.0, rusanov_coefficient=1.0, periodic_x=(0.0, 16 * dp))
+                         viscosity_cap=30.0, rusanov_coefficient=1.0, periodic_x=(0.0, 16 * dp),
+                         **PAPER_READING)   # the paper's reading: the options are LEVERS below
     return parts, opts
 
 

@@ -140,7 +140,9 @@ def test_layer_thicker_than_h_stop_flows_with_the_film_profile():
     rho g sin (h - h_stop)^2 / (2 K) = 24.8 mm/s). Tolerance: the exact films whose yield surface
     sits dp/2 above or below h_stop -- the SPH shear rate is a kernel average over 2h = 3 dp and
     cannot place the yield surface closer (computed here: plug speed -9.7 %/+10.2 %, L2 9.1/9.5 %).
-    Measured: plug +2.4 %, L2 2.5 % (Adami walls: +5.5 %, 4.4 %; finer: benchmark)."""
+    Measured with the paper's reading of the viscous wall and pair terms (0.2.0's defaults):
+    plug +2.4 %, L2 2.5 % (Adami walls: +5.5 %, 4.4 %; finer: benchmark); this test runs the
+    defaults of 0.3.0 and holds them to the same band."""
     n, dp = 20, 2 * H_STOP / 20
     run = layer(n, dp, 1000.0, 0.15)
     u, y, exact, top, h = run["u"], run["y"], run["exact"], run["top"], run["h"]
@@ -168,7 +170,8 @@ def test_arrest_threshold_lies_within_four_particle_spacings_above_h_stop(rows, 
     layer thinner than the kernel support 2h = 3 dp is not resolved. Tolerances: creep 10 %
     (near tau_c the creep rate -ln(1 - tau / tau_c) / B is steep in tau: the bottom rows carry
     0.85-0.9 tau_c), flowing film 15 % (sheared part 4 dp: the yield surface +-dp/2 of the
-    previous test is +-25 % of the plug speed here). Measured: creep -4.3 %, film +6.1 %. The
+    previous test is +-25 % of the plug speed here). Measured with the paper's reading (and its
+    threshold numbers above): creep -4.3 %, film +6.1 %. The
     creep case with the paper's reading (see the module's docstring; the defaults creep -20 %
     here), the flowing one with the defaults."""
     dp = H_STOP / 10

@@ -191,10 +191,11 @@ def resolution_line(case: CaseConfig) -> str:
             f"{per:.2g} particles (dp = {1e3 * n.dp:g} mm).")
     if per < least:
         why = ("with the wall closure and chord pairs a yielded layer one particle thick moves "
-               "31 % too fast" if options else "a yielded layer of that thickness is known to "
-               "lock (thinner than 2-3 dp")
-        text += (f" Warning: below {least:g} particles per h_stop {why} "
-                 f"(docs/laigle-coussot.md, \"Resolution convergence\"): the arrival times are "
+               "31 % too fast (docs/laigle-coussot.md, \"Resolution convergence of Sim 10 with "
+               "the defaults of 0.3.0\")" if options else "a yielded layer of that thickness "
+               "is known to lock, thinner than 2-3 dp (docs/laigle-coussot.md, \"Resolution "
+               "convergence\")")
+        text += (f" Warning: below {least:g} particles per h_stop {why}: the arrival times are "
                  f"then not converged in dp; dp <= {1e3 * h_stop / least:.2g} mm "
                  f"gives {least:g}. Measure it with `mudsph convergence`.")
     return text

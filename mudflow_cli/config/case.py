@@ -224,12 +224,14 @@ class NumericsSection(TomlModel):
             self.viscous_normalisation, self.momentum)
         if self.wall_shear != "particles" and self.boundary != "morris":
             raise ValueError(f"wall_shear = '{self.wall_shear}' replaces the viscous pairs of Morris "
-                             "wall particles: it needs boundary = 'morris'")
+                             "wall particles: it needs boundary = 'morris' (or wall_shear = "
+                             "'auto', which picks the form the case has)")
         for key, on in (("pair_viscosity = 'chord'", self.pair_viscosity == "chord"),
                         ("viscous_normalisation = true", self.viscous_normalisation)):
             if on and self.momentum == "stress":
                 raise ValueError(f"{key} acts on the pair viscous terms of eqs. 4 and 6: it needs "
-                                 "momentum = 'morris' or 'cleary'")
+                                 "momentum = 'morris' or 'cleary' (or 'auto', which picks the "
+                                 "form the case has)")
         return self
 
     @pydantic.model_validator(mode="after")
@@ -399,17 +401,18 @@ def editable_raw(case: CaseConfig) -> dict[str, Any]:
     """The resolved case as a raw dict to apply overrides to and validate again: every value as
     resolved, except that the issue-21 options whose value is what "auto" gives this case are
     "auto" again, so that overriding momentum or boundary re-resolves them (a resolved "chord"
-    would not validate beside momentum = "stress")."""
+    would not validate beside momentum = "stress"). An option the case file wrote explicitly
+    at that same value is re-resolved too (the resolved case does not remember who wrote it)."""
     import tomllib
 
     raw = tomllib.loads(case_to_toml(case))
     n = case.numerics
     auto = numerics_defaults.AUTO
-    pair = numerics_defaults.resolved_pair_viscosity(auto, n.momentum)
-    resolved = {"pair_viscosity": pair,
+    resolved = {"pair_viscosity": numerics_defaults.resolved_pair_viscosity(auto, n.momentum),
                 "viscous_normalisation": numerics_defaults.resolved_viscous_normalisation(
                     auto, n.momentum),
-                "wall_shear": numerics_defaults.resolved_wall_shear(auto, n.boundary, pair)}
+                "wall_shear": numerics_defaults.resolved_wall_shear(auto, n.boundary,
+                                                                    n.pair_viscosity)}
     for key, value in resolved.items():
         if raw["numerics"].get(key) == value:
             raw["numerics"][key] = auto
