@@ -45,3 +45,11 @@ def resolved_viscous_normalisation(value, momentum):
     if value != AUTO:
         return value
     return momentum != "stress"
+
+
+def resolved_options(wall_shear, pair_viscosity, viscous_normalisation, momentum, boundary):
+    """(wall_shear, pair_viscosity, viscous_normalisation) with each "auto" replaced; the pair
+    rule first, since the wall's "auto" depends on it."""
+    pair = resolved_pair_viscosity(pair_viscosity, momentum)
+    return (resolved_wall_shear(wall_shear, boundary, pair), pair,
+            resolved_viscous_normalisation(viscous_normalisation, momentum))

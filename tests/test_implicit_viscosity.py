@@ -84,9 +84,7 @@ def test_operator_equals_the_explicit_viscous_term_with_the_levers(momentum, lev
     assert np.max(np.abs(solver.awx[:nf] - visc_x)) < 1e-10 * scale
     assert np.max(np.abs(solver.awy[:nf] - visc_y)) < 1e-10 * scale
     default = Engine(parts, dataclasses.replace(opts, viscous_scheme="explicit",
-                                                wall_shear="particles",
-                                                pair_viscosity="harmonic",
-                                                viscous_normalisation=False))
+                                                **PAPER_READING))
     assert np.max(np.abs(default.ax[:nf] - explicit.ax[:nf])) > 1e-3 * scale   # it does act
 
 

@@ -216,12 +216,10 @@ class NumericsSection(TomlModel):
     def _viscous_options_need_their_forms(self):
         # "auto" is resolved here, so the resolved case, its TOML and its hash hold the option
         # the run computes with (numerics_defaults)
-        self.pair_viscosity = numerics_defaults.resolved_pair_viscosity(self.pair_viscosity,
-                                                                        self.momentum)
-        self.wall_shear = numerics_defaults.resolved_wall_shear(self.wall_shear, self.boundary,
-                                                                self.pair_viscosity)
-        self.viscous_normalisation = numerics_defaults.resolved_viscous_normalisation(
-            self.viscous_normalisation, self.momentum)
+        self.wall_shear, self.pair_viscosity, self.viscous_normalisation = (
+            numerics_defaults.resolved_options(self.wall_shear, self.pair_viscosity,
+                                               self.viscous_normalisation, self.momentum,
+                                               self.boundary))
         if self.wall_shear != "particles" and self.boundary != "morris":
             raise ValueError(f"wall_shear = '{self.wall_shear}' replaces the viscous pairs of Morris "
                              "wall particles: it needs boundary = 'morris' (or wall_shear = "
@@ -262,9 +260,8 @@ _HASH_OMITTED_AT_DEFAULT = (("numerics", "neighbour_skin"), ("numerics", "densit
                             ("numerics", "density_filter_interval"))
 # keys added later still: left out of the hash while at the value every earlier run had (not the
 # current default, which may change: a run of the other value must never take an old run's id)
-_HASH_OMITTED_AT_VALUE = ((("numerics", "wall_shear"), "particles"),
-                          (("numerics", "pair_viscosity"), "harmonic"),
-                          (("numerics", "viscous_normalisation"), False))
+_HASH_OMITTED_AT_VALUE = tuple((("numerics", key), value)
+                              for key, value in numerics_defaults.PAPER_READING.items())
 
 
 class OutputSection(TomlModel):

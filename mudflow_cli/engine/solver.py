@@ -173,18 +173,15 @@ class Engine:
             raise ValueError("density_filter must be 'none' or 'shepard'")
         if o.density_filter != "none" and not self.staggered:
             raise ValueError("density_filter needs the staggered density update")
-        pair_viscosity = numerics_defaults.resolved_pair_viscosity(o.pair_viscosity, o.momentum)
+        wall_shear, pair_viscosity, normalise = numerics_defaults.resolved_options(
+            o.wall_shear, o.pair_viscosity, o.viscous_normalisation, o.momentum, o.boundary)
         if pair_viscosity not in PAIR_VISCOSITY:
             raise ValueError(f"pair_viscosity must be one of {tuple(PAIR_VISCOSITY)} or 'auto'")
-        wall_shear = numerics_defaults.resolved_wall_shear(o.wall_shear, o.boundary,
-                                                           pair_viscosity)
         if wall_shear not in WALL_SHEAR:
             raise ValueError(f"wall_shear must be one of {tuple(WALL_SHEAR)} or 'auto'")
         self.wall_shear = WALL_SHEAR[wall_shear]
         self.chord_pairs = (PAIR_VISCOSITY[pair_viscosity] == momentum.PAIR_CHORD
                             and self.momentum != momentum.STRESS)
-        normalise = numerics_defaults.resolved_viscous_normalisation(o.viscous_normalisation,
-                                                                     o.momentum)
         self.dt_prev = 0.0                           # staggered: the previous step [s]
         self.viscous_solver = (ViscousSolver(n, o.viscous_tolerance, o.viscous_max_iterations)
                                if self.implicit else None)
