@@ -119,9 +119,16 @@ class GaugeRecorder:
     """Depth history at the gauges and front arrival times (DESIGN.md §3).
 
     names: gauge names; gauge_x: positions (m); threshold: depth (m) that counts as arrival;
-    interval: sampling interval (s). Samples are due on the grid t = 0, interval, 2 interval, ...
-    (the first at t = 0); a sample taken late (at the first step past a grid time) does not shift
-    the grid. The arrival time of a gauge is the first sampled time with depth >= threshold.
+    interval: sampling interval (s) of the depth history. Samples are due on the grid t = 0,
+    interval, 2 interval, ... (the first at t = 0); a sample taken late (at the first step past a
+    grid time) does not shift the grid.
+
+    The arrival time of a gauge is the first time its depth reaches the threshold, resolved to
+    the observations: every sample (`record`) and every observation between samples (`observe`,
+    which the simulation makes at every time step until all gauges are reached) counts, and
+    the crossing is interpolated linearly between the last observation below the threshold and
+    the first at or above it, t_a = t0 + (threshold - d0) / (d1 - d0) (t1 - t0). Observations
+    between samples are not kept in the history.
     """
 
     def __init__(self, names, gauge_x, threshold: float, interval: float):
@@ -145,6 +152,8 @@ class GaugeRecorder:
         self._arrival = np.full(len(self.names), np.nan)
         self._next = 0.0
         self._tol = 1e-6 * self.interval  # s, round-off allowance on the sampling grid
+        self._seen_t = -math.inf          # s: the last observation (sample or step) ...
+        self._seen_d = np.zeros(len(self.names))   # ... and its depths (m)
 
     @property
     def ngauge(self) -> int:
@@ -171,11 +180,35 @@ class GaugeRecorder:
         self._times.append(t)
         self._depths.append(d)
         self._fronts.append(float(front))
-        new = np.isnan(self._arrival) & (d >= self.threshold)
-        self._arrival[new] = t
+        self._arrive(t, d)
         # next grid instant after t (a sample up to _tol early stands for its grid instant)
         k = math.floor((t + 2.0 * self._tol) / self.interval) + 1
         self._next = k * self.interval
+
+    def observe(self, t: float, depths) -> None:
+        """An observation between samples at time t (s): the depths (m, (ngauge,)) count for
+        the arrivals only. An observation not after the last one is ignored (a resumed run
+        observes its first state again)."""
+        d = np.array(depths, dtype=np.float64).reshape(-1)
+        if d.shape[0] != self.ngauge:
+            raise ValueError(f"GaugeRecorder.observe: expected {self.ngauge} depths, got {d.shape[0]}")
+        self._arrive(float(t), d)
+
+    def _arrive(self, t: float, d: np.ndarray) -> None:
+        """Arrivals from the observation (t, d) and the one before it (see the class doc)."""
+        if not t > self._seen_t:
+            return
+        new = np.isnan(self._arrival) & (d >= self.threshold)
+        if new.any():
+            d0 = self._seen_d
+            t0 = self._seen_t
+            crossed = new & (d0 < self.threshold) if math.isfinite(t0) else np.zeros_like(new)
+            frac = np.ones(self.ngauge)
+            frac[crossed] = (self.threshold - d0[crossed]) / (d[crossed] - d0[crossed])
+            self._arrival[crossed] = t0 + frac[crossed] * (t - t0)
+            self._arrival[new & ~crossed] = t
+        self._seen_t = t
+        self._seen_d = d.copy()
 
     @property
     def times(self) -> np.ndarray:
@@ -197,7 +230,8 @@ class GaugeRecorder:
     def state(self) -> dict[str, np.ndarray]:
         """The sampled history as arrays (a checkpoint; restore() puts it back)."""
         return {"times": self.times, "depths": self.depths, "fronts": self.front_position,
-                "arrival": self._arrival.copy(), "next": np.asarray(self._next)}
+                "arrival": self._arrival.copy(), "next": np.asarray(self._next),
+                "seen_t": np.asarray(self._seen_t), "seen_d": self._seen_d.copy()}
 
     def restore(self, state) -> None:
         """Put back a state() of a recorder with the same gauges, threshold and interval."""
@@ -210,10 +244,16 @@ class GaugeRecorder:
         self._fronts = [float(f) for f in np.asarray(state["fronts"], dtype=np.float64)]
         self._arrival = np.asarray(state["arrival"], dtype=np.float64).copy()
         self._next = float(np.asarray(state["next"]))
+        if "seen_t" in state:
+            self._seen_t = float(np.asarray(state["seen_t"]))
+            self._seen_d = np.asarray(state["seen_d"], dtype=np.float64).reshape(-1).copy()
+        elif self._times:                 # a state of 0.3.0 or older: its last sample
+            self._seen_t, self._seen_d = self._times[-1], self._depths[-1].copy()
 
     @property
     def arrival_time(self) -> np.ndarray:
-        """First sampled time (s) with depth >= threshold, per gauge; NaN if never."""
+        """First time (s) the depth reached the threshold, per gauge (interpolated between
+        observations, see the class doc); NaN if never."""
         return self._arrival.copy()
 
     @property

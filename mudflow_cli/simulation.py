@@ -259,6 +259,8 @@ def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) 
             t = engine.time
             if recorder.due(t):
                 recorder.record(t, _depths(engine, gauge_x), _front(engine, threshold, x_end))
+            elif not recorder.all_arrived:      # arrivals to the step (gauges.GaugeRecorder)
+                recorder.observe(t, _depths(engine, gauge_x))
             if snap_dt > 0.0 and t >= loop.next_snap - 1e-12:
                 loop.snapshots.append(_snapshot(engine))
                 loop.next_snap += snap_dt

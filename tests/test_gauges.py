@@ -160,15 +160,50 @@ def test_recorder_sampling_grid_and_arrival():
     assert rec.depths.shape == (5, 3)
     np.testing.assert_array_equal(rec.depths[:, 1], [0.0, 0.0, 0.001, 0.0031, 0.0])
     arr = rec.arrival_time
-    assert arr[0] == 0.0200001 and arr[1] == 0.03 and math.isnan(arr[2])
+    # the crossing interpolated between the samples around it (at the sample when it is exact)
+    assert arr[0] == 0.0200001
+    assert arr[1] == pytest.approx(0.0200001 + (0.003 - 0.001) / (0.0031 - 0.001) * 0.0099999,
+                                   rel=1e-14)
+    assert math.isnan(arr[2])
     assert not rec.all_arrived
     assert math.isnan(rec.last_arrival)
     rec.record(0.05, [0.0, 0.0, 0.01])
     assert rec.all_arrived
-    assert rec.last_arrival == 0.05
+    assert rec.last_arrival == pytest.approx(0.04 + 0.3 * 0.01, rel=1e-14)
     # properties are copies
     rec.arrival_time[0] = -1.0
     assert rec.arrival_time[0] == 0.0200001
+
+
+def test_arrival_is_the_crossing_of_a_linear_rise_whatever_the_sampling():
+    """A depth rising linearly from t* at rate a crosses the threshold at t* + threshold / a;
+    observations between samples (every step) give it to round-off, and they do not enter the
+    sampled history."""
+    t_star, rate, thr = 0.1234, 0.37, 0.003          # s, m/s, m
+    exact = t_star + thr / rate
+
+    def depth(t):
+        return max(0.0, rate * (t - t_star)) * np.ones(2)
+
+    steps = np.cumsum(np.full(400, 7.3e-4))          # a step that does not divide the interval
+    rec = GaugeRecorder(["a", "b"], [1.0, 2.0], threshold=thr, interval=0.05)
+    rec.record(0.0, depth(0.0))
+    for t in steps:
+        if rec.due(t):
+            rec.record(t, depth(t))
+        else:
+            rec.observe(t, depth(t))
+    np.testing.assert_allclose(rec.arrival_time, exact, rtol=1e-13)
+    assert rec.times.size == int(steps[-1] / 0.05) + 1                 # samples only
+    sampled_only = GaugeRecorder(["a", "b"], [1.0, 2.0], threshold=thr, interval=0.05)
+    for t in rec.times:
+        sampled_only.record(t, depth(t))
+    assert abs(sampled_only.arrival_time[0] - exact) < 0.05 / 2     # samples only: the kink
+    # an observation not after the last one changes nothing; wrong sizes are refused
+    rec.observe(steps[-1], [1.0, 1.0])
+    np.testing.assert_allclose(rec.arrival_time, exact, rtol=1e-13)
+    with pytest.raises(ValueError):
+        rec.observe(steps[-1] + 1.0, [0.0])
 
 
 def test_recorder_tolerates_round_off_in_time():
@@ -216,6 +251,8 @@ def test_recorder_state_round_trip_and_front():
     assert np.isnan(rec.front_position[2])
     assert back.next_time == rec.next_time and back.due(0.15) and not back.due(0.14)
     back.record(0.15, [0.03, 0.02], front=0.21)
-    assert back.all_arrived and back.last_arrival == 0.15
+    rec.record(0.15, [0.03, 0.02], front=0.21)
+    assert back.all_arrived and back.last_arrival == pytest.approx(0.1003 + 0.5 * 0.0497)
+    np.testing.assert_array_equal(back.arrival_time, rec.arrival_time)
     with pytest.raises(ValueError):
         GaugeRecorder(["a"], [0.1], 0.01, 0.05).restore(rec.state())

@@ -229,31 +229,19 @@ EQ4 = {"numerics.momentum": "cleary"}                          # eq. 4 (Sims 3-8
 
 @pytest.mark.parametrize("variant", [
     {},                                                         # Sim 10's model: eq. 6
-    pytest.param(EQ4, marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 21, item 1, open for eq. 4: with the defaults of 0.3.0 (chord pairs, eq. PV4, "
-        "the wall closure) the implicit step puts G1 1.31 % late at the acoustic step (0.05 % "
-        "at cfl 0.1); the paper's reading 0.33 %"))),
+    EQ4,
     {"numerics.momentum": "stress", "numerics.density_diffusion": "none",
      "numerics.artificial_viscosity": {"alpha": 0.1, "beta": 0.0}},   # eq. 5 (Sim 1)
 ], ids=["eq6", "eq4", "eq5"])
 def test_flume_arrival_times_implicit_within_one_percent_of_explicit(tmp_path, variant):
     """The product's answer, the front arrival time at each gauge, on the tiny Laigle–Coussot
-    flume, implicit against explicit, the defaults otherwise. Measured with the paper's reading:
-    within 0.32 % at every gauge for all three forms, at 2.6-7.8x fewer steps; with the defaults
-    of 0.3.0: eq. 6 and 5 within 1 %, eq. 4 1.31 % at G1 (xfail)."""
+    flume, implicit against explicit, the defaults otherwise. Measured with step-resolved
+    arrivals (0.4.0): at most 0.17 % (eq. 6), 0.46 % (eq. 4, at G1) and 0.14 % (eq. 5) over the
+    three gauges, at 2.6-7.8x fewer steps. (0.3.0 read arrivals to the 1 ms sampling interval,
+    1.2 % of G1 here, and put eq. 4's G1 1.31 % late: one sample.)"""
     explicit, implicit = _tiny_flume_runs(tmp_path, variant)
     assert np.all(np.abs(implicit.arrival_time / explicit.arrival_time - 1) <= 0.01)
     assert implicit.steps * 2 < explicit.steps
-
-
-def test_eq4_implicit_time_error_is_gone_at_half_the_acoustic_step(tmp_path):
-    """The eq.-4 gap of the test above is the implicit step's time error: at cfl 0.1 (force_cfl
-    halved too) every gauge is within 0.2 % of the explicit scheme (measured 0.05, 0.06, 0.06 %;
-    0.01 % at cfl 0.05), still at 3.9x fewer steps."""
-    explicit, implicit = _tiny_flume_runs(tmp_path, EQ4, {"numerics.cfl": 0.1,
-                                                          "numerics.force_cfl": 0.125})
-    assert np.all(np.abs(implicit.arrival_time / explicit.arrival_time - 1) <= 0.002)
-    assert implicit.steps * 3 < explicit.steps
 
 
 def _mk_channel(seed=5, n=12, dp=0.01, length=16):

@@ -166,3 +166,28 @@ def test_run_writes_front_position_and_velocity(tiny_run):
     interior = np.arange(1, t.size - 1)
     np.testing.assert_allclose(velocity[interior], (front[interior + 1] - front[interior - 1])
                                / (t[interior + 1] - t[interior - 1]))
+
+
+def test_arrival_times_do_not_depend_on_the_sampling_interval(tmp_path):
+    """Arrivals are resolved to the time step (gauges.GaugeRecorder observes every step until
+    every gauge is reached), and the sampling does not touch the engine: the depth history's
+    interval changes no arrival time bit, and the arrivals are not on its grid."""
+    from mudflow_cli.config.case import load_case
+    from mudflow_cli.simulation import simulate
+
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY.format(end_time=1.5))
+    runs = {iv: simulate(load_case(case, {"gauge_settings.interval": iv}), threads=1)
+            for iv in (0.01, 0.0025)}
+    coarse, fine = runs[0.01], runs[0.0025]
+    assert coarse.status == fine.status == "ok"
+    np.testing.assert_array_equal(coarse.arrival_time, fine.arrival_time)
+    assert np.all(np.isfinite(coarse.arrival_time))
+    assert coarse.times.size < fine.times.size
+    on_grid = np.isin(coarse.arrival_time, coarse.times)
+    assert not on_grid.any(), (coarse.arrival_time, coarse.times)
+    # the interpolated crossing lies within one step (at most dt_max) before the first
+    # observation at or above the threshold, hence after the last sample below it
+    for k, ta in enumerate(coarse.arrival_time):
+        below = coarse.times[coarse.depths[:, k] < 0.01]
+        assert ta > below[below < ta].max()

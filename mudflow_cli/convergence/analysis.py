@@ -6,9 +6,11 @@
 Per gauge k, with phi_i the arrival time at dp_i (runs that are not ok count as missing):
 
 - the GCI procedure of gci.py on the dp levels; a difference between levels counts only above
-  ``noise_threshold`` = max(2 sqrt(2) roundoff_sd_k, interval): the scatter of two runs, and the
-  gauge's sampling (an arrival time is the first sample at or past the threshold depth, sampled
-  every ``gauge_settings.interval``: a one-sample difference arises from a true one anywhere in
+  ``noise_threshold`` = max(2 sqrt(2) roundoff_sd_k, resolution): the scatter of two runs, and
+  the step to which an arrival time is known (``arrival_resolution``): the runs' largest mean
+  time step since 0.4.0, whose arrivals are interpolated between steps (gauges.GaugeRecorder);
+  ``gauge_settings.interval`` for a run of an older version, whose arrival was the first sample
+  at or past the threshold depth (a one-sample difference arises from a true one anywhere in
   (0, 2 intervals));
 - ``discretisation_uncertainty`` = gci |phi_1| (s);
 - ``time_step_uncertainty`` = gci_coarse(phi at dt / R, phi_1, R, time order 1, Fs 3) |phi_1|;
@@ -45,6 +47,32 @@ COMBINATION = ("u_num = sqrt((gci |phi_1|)^2 + roundoff_sd^2 + time_step_uncerta
 
 
 
+STEP_RESOLVED_SINCE = (0, 4, 0)      # mudsph version whose arrivals are resolved to the step
+
+
+def _version(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(part) for part in str(text).split(".")[:3])
+    except ValueError:
+        return ()
+
+
+def arrival_resolution(merged: xr.Dataset, names: list[str], interval: float) -> float:
+    """s: the step to which the arrival times of the runs ``names`` (variants) are known: the
+    largest mean time step (simulated time / steps) of those runs when every one of them was
+    computed by a version that resolves arrivals to the step, else the gauge interval."""
+    index = {str(v): i for i, v in enumerate(merged["variant"].values)}
+    rows = [index[n] for n in names if n in index]
+    versions = (merged["mudsph_version"].values if "mudsph_version" in merged
+                else np.full(len(merged["variant"]), ""))
+    if not rows or any(_version(versions[i]) < STEP_RESOLVED_SINCE for i in rows):
+        return float(interval)
+    steps = merged["steps"].values[rows].astype(float)
+    sim = merged["simulated_time_s"].values[rows].astype(float)
+    ok = (steps > 0) & np.isfinite(sim)
+    return float(np.max(sim[ok] / steps[ok])) if ok.any() else float(interval)
+
+
 def _rows(merged: xr.Dataset, names: list[str], gauges: list[str]):
     """(arrival (len(names), g) with NaN for runs not ok, status, reason, run_id) by variant."""
     index = {str(v): i for i, v in enumerate(merged["variant"].values)}
@@ -63,6 +91,9 @@ def convergence_dataset(merged: xr.Dataset, ladder: Ladder, case, history: str,
     gauges = [g.name for g in case.gauges]
     ng = len(gauges)
     interval = float(case.gauge_settings.interval)
+    names = ([variant_dp(d) for d in ladder.dps] + [variant_skin(s) for s in ladder.skins]
+             + ([variant_dt(ladder.dt_ratio)] if ladder.dt_ratio is not None else []))
+    resolution = arrival_resolution(merged, names, interval)
     phi, status, reason, run_ids = _rows(merged, [variant_dp(d) for d in ladder.dps], gauges)
     rep, rep_status, _, rep_ids = _rows(
         merged, [variant_dp(ladder.finest)] + [variant_skin(s) for s in ladder.skins], gauges)
@@ -80,10 +111,10 @@ def convergence_dataset(merged: xr.Dataset, ladder: Ladder, case, history: str,
     t_gci = np.full(ng, np.nan)
     for k in range(ng):
         roundoff[k] = G.sample_sd(rep[:, k])
-        threshold[k] = G.noise_threshold(roundoff[k], interval)
+        threshold[k] = G.noise_threshold(roundoff[k], resolution)
         if np.isfinite(phi[0, k]):
             results.append(G.grid_convergence(ladder.dps, phi[:, k], formal_order, roundoff[k],
-                                              interval))
+                                              resolution))
         else:                       # the GCI is of the finest level: without it, nothing
             results.append(G.GridConvergence("no-data", *[math.nan] * 7,
                                              "no arrival at the finest dp (not reached, or the "
@@ -144,7 +175,7 @@ def convergence_dataset(merged: xr.Dataset, ladder: Ladder, case, history: str,
                                                "(round-off; NaN with fewer than two)"),
         "noise_threshold": _var(G_, threshold, "s", "differences between levels up to this are "
                                                     "not resolved: max(2 sqrt(2) roundoff_sd, "
-                                                    "gauge interval)"),
+                                                    "arrival resolution)"),
         "time_step_arrival_time": _var(G_, dt_phi, "s", "arrival time at the finest dp with "
                                                         "the time step divided by dt_ratio"),
         "time_step_gci": _var(G_, t_gci, "1", "two-level GCI of the time step, relative to the "
@@ -187,6 +218,7 @@ def convergence_dataset(merged: xr.Dataset, ladder: Ladder, case, history: str,
         "time_step_status_reason": dt_reason,
         "repeats": len(ladder.skin_values),
         "gauge_interval_s": interval,
+        "arrival_resolution_s": resolution,
         "gci_rules": RULES,
         "numerical_uncertainty_combination": COMBINATION,
     }
@@ -207,7 +239,8 @@ def advice(ds: xr.Dataset, k: int) -> str:
     fs = float(ds["safety_factor"].values[k])
     if kind == "monotone" and fs == G.FS_ASYMPTOTIC:
         return ""
-    interval = float(ds.attrs["gauge_interval_s"])
+    resolution = float(ds.attrs.get("arrival_resolution_s", ds.attrs["gauge_interval_s"]))
+    by_step = resolution < float(ds.attrs["gauge_interval_s"])
     if kind == "monotone":
         return (f"a finer level (dp = {finer:g} m) would show whether p settles in the range")
     if kind == "oscillating":
@@ -218,8 +251,9 @@ def advice(ds: xr.Dataset, k: int) -> str:
     if kind == "within-noise":
         return ("a step between levels is not larger than the runs' scatter or the gauge "
                 "sampling: a larger ratio (coarser levels) makes the discretisation error "
-                "visible, more --skins pin the scatter down, a finer gauge_settings.interval "
-                f"(now {interval:g} s) resolves smaller steps; where only the finest step is "
+                "visible, more --skins pin the scatter down"
+                + ("" if by_step else ", a finer gauge_settings.interval (now "
+                   f"{resolution:g} s) resolves smaller steps") + "; where only the finest step is "
                 "small, the finest level is converged to within that")
     if kind == "two-level":
         return f"a third level (e.g. dp = {finer:g} m) would give an observed order"

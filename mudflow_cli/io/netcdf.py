@@ -190,7 +190,7 @@ def build_run_dataset(
             arrival,
             {
                 "units": "s",
-                "long_name": "front arrival time at the gauge (first sampled depth >= threshold)",
+                "long_name": "front arrival time at the gauge (first depth >= threshold, interpolated between time steps)",
                 "comment": "NaN: the front never reached the gauge",
             },
         ),
