@@ -24,11 +24,11 @@ ROOT = Path(__file__).resolve().parents[1]
 R = 2200.0 / 1410.0                  # density ratio: natural / laboratory mud (the paper)
 LAM = (900.0 / 19.0) / R             # length ratio that takes tau_c from 19 to 900 Pa: 30.36
 # the two runs differ by round-off (every quantity is scaled in floating point), which the flow
-# amplifies: 1e-6 held with the paper's reading; with the chord pair viscosity (a default since
-# 0.3.0) the depths agree to 4.5e-6 (0.3.0, whose chord ratio switched to 1 at a threshold) and
-# to 1.5e-5 (0.4.0, the continuous blend of eq. PV1b: removing the step did not reduce the
-# amplification). A dimensional error would be O(1).
-REL = 3e-5
+# amplifies: 1e-6 held with the paper's reading; the chord pair viscosity (a default since
+# 0.3.0) switches its ratio to 1 where |p|^2 < 0.01 gbar^2 r^2 (eq. PV1), a step that a
+# round-off difference can flip, and the depths then agree to 4.5e-6 (8 of 123 samples above
+# 1e-6). A dimensional error would be O(1).
+REL = 1e-5
 
 
 def coarse_lab_case():

@@ -143,37 +143,6 @@ def test_chord_rate_is_the_finite_difference_of_a_shear_layer_in_any_direction()
             assert back == got
 
 
-def test_chord_rate_goes_to_the_mean_rate_continuously_across_the_flow():
-    """Eq. PV1b: a pair of a shear layer L = [[0, G], [0, 0]] whose v_ij is 1.5 times what L
-    predicts, turned from along the flow (p = 0) to across it: the rate is G (ratio 1) where
-    |p|^2 <= a/2, 1.5 G where |p|^2 >= 2a (a = 0.01 G^2 r^2, i.e. sin^2 of the angle 0.005 and
-    0.02), and in between it changes without a jump (0.3.0 jumped from G to 1.5 G at a)."""
-    G, r = 40.0, 2.5e-3
-    theta = np.linspace(0.0, 0.5, 20001)
-    rij = np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
-    vij = np.stack([1.5 * G * rij[:, 1], np.zeros(theta.size)], axis=1)
-    n = theta.size
-    L = np.tile([0.0, G, 0.0, 0.0], (n, 1))
-    got = _rates(np.full(n, G), np.full(n, G), L, L, vij, rij)
-    s2 = np.sin(theta) ** 2
-    assert np.allclose(got[s2 <= 0.005 * (1 - 1e-9)], G, rtol=1e-14, atol=0.0)
-    assert np.allclose(got[s2 >= 0.02 * (1 + 1e-9)], 1.5 * G, rtol=1e-13, atol=0.0)
-    assert np.all(np.diff(got) >= -1e-12 * G)                     # monotone in between
-    assert np.max(np.diff(got)) < 0.02 * G                        # no step: 0.5 G before
-
-
-def test_chord_viscosity_is_continuous_across_the_cap():
-    """eta = min(tau_bar / c, cap) (eq. PV2): where the rate varies along the pair, the
-    viscosity meets the cap without a jump (0.3.0 took the cap wherever eta(c) itself reached
-    it, a jump of up to |tau''| c dlt^2 / 24 / c)."""
-    c = np.geomspace(1e-4, 10.0, 40001)
-    got = chord_viscosity(c, 1.5 * c)
-    assert np.all(got <= 190.0) and np.all(got > 0.0)
-    assert np.any(got == 190.0) and np.any(got < 190.0)
-    rel_step = np.abs(np.diff(got)) / got[1:]
-    assert np.max(rel_step) < 1e-3          # a grid step of 2.9e-4 in ln c: no jump
-
-
 def test_moment_factor_divides_by_the_clipped_mean_moment():
     @njit
     def factor(si, sj):

@@ -94,26 +94,15 @@ def chord_rate_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, lxxj, lxyj, lyxj, lyyj, vxi
     the one their mean (renormalised) velocity gradient L predicts, p = (L_i + L_j)/2 r_ij, along
     p: |v_ij . p| / |p|^2. Exact (the mean rate) for any linear velocity field and zero for a
     rigid rotation; in a shear flow u(y) it is the pair's finite difference
-    |u_i - u_j| / |y_i - y_j| whatever the pair's direction. Where the field barely changes
-    along the pair (e.g. a pair across the flow of a shear layer) the ratio goes to 1,
-    continuously (eq. PV1b): ratio = 1 + w (|v_ij . p| / |p|^2 - 1), w the smooth step
-    t^2 (3 - 2 t), t = (|p|^2 - a/2) / (3a/2) clipped to [0, 1], a = 0.01 gbar^2 r^2: 1 below
-    |p|^2 = a/2, the exact ratio above 2a (0.3.0 switched at a). Still exact for a linear field
-    (where |v_ij . p| = |p|^2 the ratio is 1 whatever w). Symmetric in (i, j) to the bit."""
+    |u_i - u_j| / |y_i - y_j| whatever the pair's direction. Where |p| < 0.1 gbar r (the field
+    barely changes along the pair: e.g. a pair across the flow of a shear layer) the ratio
+    counts as 1. Symmetric in (i, j) to the bit."""
     gbar = 0.5 * (gi + gj)
     px = 0.5 * ((lxxi + lxxj) * dx + (lxyi + lxyj) * dy)
     py = 0.5 * ((lyxi + lyxj) * dx + (lyyi + lyyj) * dy)
     pp = px * px + py * py
-    a = 0.01 * (gbar * gbar) * r2
-    pos = a > 0.0
-    t = vselect(pos, (pp - 0.5 * a) / vselect(pos, 1.5 * a, vsplat(1.0)),
-                vselect(pp > 0.0, vsplat(1.0), vsplat(0.0)))
-    t = vselect(t > 0.0, t, vsplat(0.0))
-    t = vselect(t < 1.0, t, vsplat(1.0))
-    w = t * t * (3.0 - 2.0 * t)
-    some = pp > 0.0
-    q = vabs(vxij * px + vyij * py) / vselect(some, pp, vsplat(1.0))
-    ratio = vselect(some, 1.0 + w * (q - 1.0), vsplat(1.0))
+    ok = pp > 0.01 * (gbar * gbar) * r2
+    ratio = vselect(ok, vabs(vxij * px + vyij * py) / vselect(ok, pp, vsplat(1.0)), vsplat(1.0))
     return gbar * ratio
 
 

@@ -55,8 +55,8 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     with the shear rate varying linearly along it about the pair's chord rate c [1/s] by
     dlt = |gdot_j - gdot_i| [1/s] (clipped to 2 c: the rate keeps its sign along the pair),
     to second order: tau_bar = tau(c) + tau''(c) dlt^2 / 24, tau(g) = K g^n + tau_c (1 - e^(-B g))
-    (eq. 2); eta = min(tau_bar / c, eta_cap), continuous in c (tau_bar > 0 for any n > 0 and
-    rel <= 2). tau'' c^2 = n (n - 1) K c^n - tau_c (B c)^2
+    (eq. 2); eta = tau_bar / c, capped at eta_cap (where eta(c) itself is at the cap, tau is
+    linear in g and the cap is the pair's viscosity). tau'' c^2 = n (n - 1) K c^n - tau_c (B c)^2
     e^(-B c), so with rel = dlt / c <= 2 every lane is finite for any c >= 0 (c = 0 counts as
     1e-300: eta(0), the cap for n < 1)."""
     cp = vselect(c > 1e-300, c, vsplat(1e-300))
@@ -72,4 +72,5 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     tau = power + plastic
     curv = n_index * (n_index - 1.0) * power - tau_c * (x * x) * ex       # tau''(c) c^2
     eta = (tau + curv * (rel * rel) / 24.0) / cp
+    eta = vselect(tau / cp < eta_cap, eta, vsplat(eta_cap))
     return vselect(eta < eta_cap, eta, vsplat(eta_cap))
