@@ -186,9 +186,9 @@ class GaugeRecorder:
         self._next = k * self.interval
 
     def observe(self, t: float, depths) -> None:
-        """An observation between samples at time t (s): the depths (m, (ngauge,)) count for
-        the arrivals only. An observation not after the last one is ignored (a resumed run
-        observes its first state again)."""
+        """An observation between samples at time t (s): the depths (m, (ngauge,); NaN for a
+        gauge not read, e.g. one already reached) count for the arrivals only. An observation
+        not after the last one is ignored (a resumed run observes its first state again)."""
         d = np.array(depths, dtype=np.float64).reshape(-1)
         if d.shape[0] != self.ngauge:
             raise ValueError(f"GaugeRecorder.observe: expected {self.ngauge} depths, got {d.shape[0]}")
@@ -255,6 +255,11 @@ class GaugeRecorder:
         """First time (s) the depth reached the threshold, per gauge (interpolated between
         observations, see the class doc); NaN if never."""
         return self._arrival.copy()
+
+    @property
+    def unreached(self) -> np.ndarray:
+        """(ngauge,) bool: the gauges without an arrival time yet."""
+        return np.isnan(self._arrival)
 
     @property
     def all_arrived(self) -> bool:

@@ -260,7 +260,10 @@ def _simulate(case, threads, progress, stop, checkpoint, resume, thread_budget) 
             if recorder.due(t):
                 recorder.record(t, _depths(engine, gauge_x), _front(engine, threshold, x_end))
             elif not recorder.all_arrived:      # arrivals to the step (gauges.GaugeRecorder)
-                recorder.observe(t, _depths(engine, gauge_x))
+                unreached = recorder.unreached
+                depths = np.full(gauge_x.size, np.nan)
+                depths[unreached] = _depths(engine, gauge_x[unreached])
+                recorder.observe(t, depths)
             if snap_dt > 0.0 and t >= loop.next_snap - 1e-12:
                 loop.snapshots.append(_snapshot(engine))
                 loop.next_snap += snap_dt

@@ -6,6 +6,8 @@ import copy
 import math
 import tomllib
 
+import tomli_w
+
 import pytest
 
 from mudflow_cli.config.case import (
@@ -468,6 +470,32 @@ def test_a_resolved_case_takes_overrides_of_the_forms_its_options_depend_on():
         with_(minimal(), numerics__wall_shear="particles", numerics__pair_viscosity="harmonic",
               numerics__viscous_normalisation=False, numerics__dp=0.004), SRC))
     assert editable_raw(default)["numerics"]["wall_shear"] == "auto"
+
+
+def test_a_resolved_case_file_takes_the_same_overrides_on_the_command_line(tmp_path):
+    """load_case (the CLI's --set) on a resolved case file, e.g. a run's case_toml: overriding
+    momentum or boundary gives the case the source file gives with the same override (same
+    hash), and an option the file sets to something other than auto's value is kept."""
+    from mudflow_cli.config.case import case_to_toml
+
+    source = tmp_path / "source.toml"
+    source.write_text(tomli_w.dumps(minimal()))
+    resolved = tmp_path / "resolved.toml"
+    resolved.write_text(case_to_toml(load_case(source)))
+    for over in ({"numerics.momentum": "stress"}, {"numerics.boundary": "monaghan"},
+                 {"numerics.momentum": "cleary"}, {"numerics.pair_viscosity": "harmonic"}):
+        assert case_sha256(load_case(resolved, over)) == case_sha256(load_case(source, over))
+    assert case_sha256(load_case(resolved, ["numerics.momentum=\"stress\""])) == case_sha256(
+        load_case(source, {"numerics.momentum": "stress"}))
+    # an explicit choice that is not auto's is the user's: kept, and refused where it is invalid
+    pinned = tmp_path / "pinned.toml"
+    pinned.write_text(tomli_w.dumps(with_(minimal(), numerics__pair_viscosity="harmonic")))
+    assert load_case(pinned, {"numerics.momentum": "cleary"}).numerics.pair_viscosity == "harmonic"
+    chord_stress = tmp_path / "chord.toml"
+    chord_stress.write_text(tomli_w.dumps(with_(minimal(), numerics__pair_viscosity="chord",
+                                                numerics__momentum="stress")))
+    with pytest.raises(UserError):
+        load_case(chord_stress, {"numerics.boundary": "monaghan"})
 
 
 @pytest.mark.parametrize("boundary, momentum, expected", [

@@ -316,3 +316,21 @@ def test_a_real_ladder_killed_and_resumed(tmp_path):
     pytest.importorskip("compliance_checker")
     found = cf_findings(out)
     assert found["errors"] == [] and found["warnings"] == [] and found["exceptions"] == [], found
+
+
+def test_the_arrival_resolution_is_the_step_since_0_4_and_the_interval_before():
+    """A difference between levels counts only above the step an arrival is known to: the
+    runs' largest mean time step when every run resolved its arrivals to the step (0.4.0 and
+    later), the gauge interval when any run is older (its arrival was a sample)."""
+    from mudflow_cli.convergence.analysis import arrival_resolution
+
+    def merged(versions):
+        return xr.Dataset({"mudsph_version": ("run", np.array(versions, dtype=object)),
+                           "steps": ("run", np.array([1000, 4000, 500])),
+                           "simulated_time_s": ("run", np.array([2.0, 2.0, 2.1]))},
+                          coords={"variant": ("run", np.array(["a", "b", "c"], dtype=object))})
+    new = merged(["0.4.0", "0.4.0", "0.10.1"])
+    assert arrival_resolution(new, ["a", "b"], 0.005) == 2.0 / 1000
+    assert arrival_resolution(new, ["a", "b", "c"], 0.005) == 2.1 / 500
+    assert arrival_resolution(merged(["0.4.0", "0.3.0", "0.4.0"]), ["a", "b"], 0.005) == 0.005
+    assert arrival_resolution(merged(["0.4.0", "", "0.4.0"]), ["a", "b"], 0.005) == 0.005

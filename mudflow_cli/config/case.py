@@ -24,6 +24,7 @@ from mudflow_cli.config.loading import (
     read_toml,
 )
 from mudflow_cli import numerics_defaults
+from mudflow_cli.errors import UserError
 from mudflow_cli.config.observations import Observations
 from mudflow_cli.config.viscosity_cap import (FlowShearRates, auto_cap, cut_warning,
                                               flow_shear_rates, protected_viscosity)
@@ -376,14 +377,46 @@ def validate_case(raw: Mapping[str, Any], source: str, overridden: Iterable[str]
         raise format_validation_error(exc, source, CaseConfig, overridden) from None
 
 
+# overriding one of these re-resolves the issue-21 options the file set to what "auto" gives
+_AUTO_DEPENDS_ON = ("numerics.momentum", "numerics.boundary", "numerics.pair_viscosity")
+
+
 def load_case(path: str | Path, overrides: Iterable[str] | Mapping[str, Any] = ()) -> CaseConfig:
-    """read_toml -> apply_overrides (``"dotted.key=value"`` strings or a mapping) -> validate_case."""
+    """read_toml -> apply_overrides (``"dotted.key=value"`` strings or a mapping) -> validate_case.
+
+    When an override changes a form the issue-21 options are resolved from (momentum, boundary,
+    pair viscosity), an option the file itself sets to exactly what "auto" gives the file's own
+    case is re-resolved (as `editable_raw` does for a resolved case): a resolved case file (e.g.
+    a run's ``case_toml``) then takes ``--set numerics.momentum=stress`` like its source did."""
     source = str(path)
     if not isinstance(overrides, Mapping):
         overrides = list(overrides)
-    raw = apply_overrides(read_toml(path), overrides, source)
-    keys = overrides.keys() if isinstance(overrides, Mapping) else [o.partition("=")[0].strip() for o in overrides]
+    keys = list(overrides.keys() if isinstance(overrides, Mapping)
+                else [o.partition("=")[0].strip() for o in overrides])
+    raw = read_toml(path)
+    if any(k in keys for k in _AUTO_DEPENDS_ON):
+        raw = _auto_again(raw, source, keys)
+    raw = apply_overrides(raw, overrides, source)
     return validate_case(raw, source, keys)
+
+
+def _auto_again(raw: dict[str, Any], source: str, keys: list[str]) -> dict[str, Any]:
+    """raw with the issue-21 options it sets to auto's own value (and no override sets) put
+    back to "auto"; raw unchanged when the file alone does not validate."""
+    try:
+        own = editable_raw(validate_case(raw, source))["numerics"]
+    except UserError:
+        return raw
+    numerics = raw.get("numerics")
+    if not isinstance(numerics, Mapping):
+        return raw
+    out = dict(raw)
+    out["numerics"] = dict(numerics)
+    for key in ("pair_viscosity", "viscous_normalisation", "wall_shear"):
+        if (key in numerics and f"numerics.{key}" not in keys
+                and own.get(key) == numerics_defaults.AUTO):
+            out["numerics"][key] = numerics_defaults.AUTO
+    return out
 
 
 def cap_warning_line(case: CaseConfig, source: str, overrides: Iterable[str] = ()) -> str | None:
