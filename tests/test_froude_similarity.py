@@ -26,9 +26,14 @@ LAM = (900.0 / 19.0) / R             # length ratio that takes tau_c from 19 to 
 # the two runs differ by round-off (every quantity is scaled in floating point), which the flow
 # amplifies: 1e-6 held with the paper's reading; the chord pair viscosity (a default since
 # 0.3.0) switches its ratio to 1 where |p|^2 < 0.01 gbar^2 r^2 (eq. PV1), a step that a
-# round-off difference can flip, and the depths then agree to 4.5e-6 (8 of 123 samples above
-# 1e-6). A dimensional error would be O(1).
-REL = 1e-5
+# round-off difference can flip. Measured over five Verlet skins (0.1-0.3, i.e. five summation
+# orders; /work-style one-off script, benchmarks/README.md "Pair viscosity in lanes"), the
+# largest relative depth difference was 3.1e-6 ... 2.7e-5 with 0.4.0 and 9.5e-6 ... 3.0e-5 with
+# 0.5.0: the earlier bound 1e-5 sat inside that spread (0.4.0 passed it at the shipped skin 0.2
+# and failed it at 0.1 and 0.15). The arrival times agree to 1e-11 in every case. A dimensional
+# error would be O(1).
+REL = 1e-4
+REL_TIME = 1e-6                      # sample times (sums of steps) measured within 1e-8, arrivals 1e-11
 
 
 def coarse_lab_case():
@@ -103,8 +108,8 @@ def test_the_scaled_run_is_the_laboratory_run_scaled():
                                                               a.steps)
     s = math.sqrt(LAM)
     assert b.times.shape == a.times.shape and b.depths.shape == a.depths.shape
-    np.testing.assert_allclose(b.times, a.times * s, rtol=REL, atol=0)
+    np.testing.assert_allclose(b.times, a.times * s, rtol=REL_TIME, atol=0)
     np.testing.assert_allclose(b.depths, a.depths * LAM, rtol=REL, atol=0)
-    np.testing.assert_allclose(b.arrival_time, a.arrival_time * s, rtol=REL, atol=0)
+    np.testing.assert_allclose(b.arrival_time, a.arrival_time * s, rtol=REL_TIME, atol=0)
     np.testing.assert_allclose([b.dt_min, b.dt_max], np.array([a.dt_min, a.dt_max]) * s, rtol=REL)
     assert a.depths.max() > 5 * lab.gauge_settings.threshold     # the gauges saw real flow

@@ -160,6 +160,25 @@ def test_a_difference_within_the_scatter_gives_no_order():
     assert G.noise_threshold(0.001, 0.005) == 0.005 and G.noise_threshold(math.nan) == 0.0
 
 
+def test_without_a_measured_round_off_an_order_is_never_asymptotic():
+    """noise_sd = NaN (one run at the finest level: `mudsph convergence --skins 1`): a pure power
+    law of order 2 keeps its observed order and extrapolation, but gets Fs = 3 with the order
+    capped at the formal one, as a ladder outside the range does; with the scatter measured
+    (noise_sd = 0, or small against the steps) the same ladder gets Fs = 1.25."""
+    h = np.array([0.0015, 0.002, 0.0029])
+    phi = 1.87 + 40.0 * h ** 2                            # steps 70 us and 176 us
+    known = G.grid_convergence(h, phi, noise_sd=1e-6)
+    unknown = G.grid_convergence(h, phi, noise_sd=math.nan)
+    assert known.safety_factor == 1.25 and unknown.safety_factor == 3.0
+    assert unknown.kind == "monotone" and "not measured" in unknown.reason
+    assert unknown.observed_order == pytest.approx(2.0, abs=1e-9)
+    assert unknown.extrapolated == pytest.approx(1.87, abs=1e-12)
+    r21 = 0.002 / 0.0015
+    e_a = abs((phi[0] - phi[1]) / phi[0])
+    assert unknown.gci == pytest.approx(3.0 * e_a / (r21 ** 2 - 1), rel=1e-9)
+    assert unknown.gci == pytest.approx(known.gci * 3.0 / 1.25, rel=1e-9)
+
+
 def test_two_levels_and_too_few():
     two = G.grid_convergence([0.01, 0.02], [1.0, 1.1])
     assert two.kind == "two-level" and two.safety_factor == 3.0

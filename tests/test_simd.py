@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from numba import njit
 
-from mudflow_cli.engine.simd import (LANES, vabs, vany, vexp, vload, vpow, vrint, vselect,
-                                     vsplat, vsqrt, vstore, vsum)
+from mudflow_cli.engine.simd import (LANES, vabs, vany, vexp, vexp_core, vlog, vlog_core, vload,
+                                     vpow, vpow_core, vrint, vselect, vsplat, vsqrt, vstore,
+                                     vsum)
 
 RNG = np.random.default_rng(7)
 A = RNG.normal(size=4 * LANES) * 10.0 ** RNG.integers(-8, 8, size=4 * LANES)
@@ -45,35 +46,123 @@ def test_lane_arithmetic_is_numpy_bit_for_bit():
 
 
 @njit(error_model="numpy")
-def _transcendental(a, b, out):
-    """out rows: |a| ** b (vector), |a| ** 0.3 (scalar exponent), exp(-|b|) (every lane)."""
+def _elementary(a, b, out):
+    """out rows: exp(a), log(a), a ** b, exp_core(a), log_core(a)."""
     for s in range(0, a.size, LANES):
-        x = vabs(vload(a, s))
-        vstore(out[0], s, vpow(x, vabs(vload(b, s)) * 1e-8))
-        vstore(out[1], s, vpow(x, vsplat(0.3)))
-        vstore(out[2], s, vexp(-vabs(vload(b, s))))
+        x = vload(a, s)
+        vstore(out[0], s, vexp(x))
+        vstore(out[1], s, vlog(x))
+        vstore(out[2], s, vpow(x, vload(b, s)))
+        vstore(out[3], s, vexp_core(x))
+        vstore(out[4], s, vlog_core(x))
+
+
+def elementary(a, b=None):
+    a = np.asarray(a, float)
+    b = np.ones_like(a) if b is None else np.broadcast_to(np.asarray(b, float), a.shape)
+    pad = (-a.size) % LANES
+    ap, bp = np.concatenate([a, np.ones(pad)]), np.concatenate([b, np.ones(pad)])
+    out = np.zeros((5, ap.size))
+    _elementary(ap, bp, out)
+    return out[:, : a.size]
+
+
+def ulps(got, want):
+    """|got - want| in units of the last place of want (the correctly rounded value within
+    half an ulp: numpy's exp and log are within 1 ulp of it)."""
+    return np.abs(got - want) / np.spacing(np.abs(want))
+
+
+def test_lane_exp_and_log_are_within_one_ulp_over_their_range():
+    """vexp / vlog (fdlibm's reductions and polynomials in lanes) against numpy over the whole
+    normal range and near the points where the reductions switch (|r| = ln 2 / 2, m = sqrt 2):
+    at most 1 ulp apart, and equal at the exact points."""
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-708.0, 709.0, 200_000), rng.uniform(-1.0, 1.0, 50_000),
+                        (np.arange(-40, 41) + 0.5) * math.log(2.0)])
+    got = elementary(x)
+    assert ulps(got[0], np.exp(x)).max() <= 1.0
+    assert np.array_equal(got[3], got[0])              # the core is vexp inside the range
+    a = np.concatenate([10.0 ** rng.uniform(-307.0, 308.0, 200_000),
+                        rng.uniform(0.5, 2.0, 50_000), math.sqrt(2.0) * (1 + np.arange(-5, 6) * 1e-16)])
+    got = elementary(a)
+    assert ulps(got[1], np.log(a)).max() <= 1.0
+    assert np.array_equal(got[4], got[1])
+    exact = elementary([0.0, 1.0, 2.0, 0.5, 1024.0])
+    assert exact[0, 0] == 1.0 and exact[1, 1] == 0.0
+    assert np.array_equal(exact[1, 2:], np.log([2.0, 0.5, 1024.0]))
+
+
+def test_lane_exp_and_log_limits():
+    """Overflow, underflow to subnormals and to 0, log of 0, of subnormals, of inf and of
+    negative numbers, as numpy's."""
+    x = np.array([709.78, 709.79, 800.0, -708.5, -740.0, -745.1, -745.2, -1e4, np.inf, -np.inf])
+    with np.errstate(over="ignore", under="ignore"):
+        want = np.exp(x)
+    got = elementary(x)[0]
+    assert np.array_equal(got[[1, 2, 8]], want[[1, 2, 8]])             # inf
+    assert np.array_equal(got[[6, 7, 9]], [0.0, 0.0, 0.0])
+    assert ulps(got[0], want[0]) <= 1.0
+    assert np.all(np.abs(got[3:6] - want[3:6]) <= 1.0 * np.spacing(want[3:6]) + 5e-324)
+    a = np.array([5e-324, 1e-310, 2.2e-308, 0.0, np.inf, -1.0, np.nan])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = np.log(a)
+    got = elementary(a)[1]
+    assert np.all(ulps(got[:3], want[:3]) <= 1.0)
+    assert got[3] == -np.inf and got[4] == np.inf and np.isnan(got[5]) and np.isnan(got[6])
+
+
+def test_lane_pow_is_within_one_ulp():
+    """vpow (log a in two parts, an exact product b log a, e^(y + dy) = e^y (1 + dy)) against
+    numpy over the bases and exponents of eq. 2 (shear rates 1e-300 to 1e6, n from 0.1 to 2) and
+    wide ones: at most 1 ulp for |b| <= 2, 2 ulp for |b| <= 40, as a one-double exp(b log a) is
+    not (it loses up to 3 |b log a| ulp);
+    vpow_core equal to it where the result is normal, clipped at e^-708 below."""
+    rng = np.random.default_rng(12)
+    a = np.concatenate([10.0 ** rng.uniform(-300.0, 6.0, 200_000),
+                        10.0 ** rng.uniform(-300.0, 300.0, 50_000), rng.uniform(0.5, 2.0, 50_000)])
+    b = np.concatenate([rng.uniform(0.1, 2.0, 200_000), rng.uniform(-1.0, 1.0, 50_000),
+                        rng.uniform(-40.0, 40.0, 50_000)])
+    with np.errstate(under="ignore", over="ignore"):
+        want = a ** b
+    got = elementary(a, b)
+    normal = (want > 1e-300) & (want < 1e300)
+    err = ulps(got[2], want)
+    assert err[normal & (np.abs(b) <= 2.0)].max() <= 1.0
+    assert err[normal].max() <= 2.0          # |b| up to 40: the polynomial's own rounding x b
+    core = _pow_core(a, b)
+    inside = (want > math.exp(-707.0)) & (want < math.exp(708.0))
+    assert np.array_equal(core[inside], got[2][inside])
+    assert np.all(core[want < math.exp(-708.0)] == pytest.approx(math.exp(-708.0), rel=1e-15))
+
+
+def test_lane_pow_limits():
+    """Subnormal bases and results, overflow, and the special cases as numpy's."""
+    a = np.array([0.0, 0.0, 0.0, 1.0, 7.0, np.inf, np.inf, -2.0, np.nan, np.nan, 5e-324, 1e-310,
+                  1e-300, 1e300, 2.0])
+    b = np.array([0.5, -0.5, 0.0, 0.3, 0.0, 0.5, -0.5, 0.5, 0.5, 0.0, 0.5, 0.25, 1.07, 1.1,
+                  -1074.0])
+    with np.errstate(all="ignore"):
+        want = a ** b
+    got = elementary(a, b)[2]
+    assert np.array_equal(got[:10], want[:10], equal_nan=True)
+    assert np.all(ulps(got[10:12], want[10:12]) <= 1.0)
+    assert got[12] == want[12] and want[12] > 0.0 and want[12] < 2.3e-308   # subnormal result
+    assert got[13] == np.inf and got[14] == 5e-324
 
 
 @njit(error_model="numpy")
-def _transcendental_scalar(a, b, out):
-    for s in range(a.size):
-        x = abs(a[s])
-        out[0, s] = x ** (abs(b[s]) * 1e-8)
-        out[1, s] = x ** 0.3
-        out[2, s] = math.exp(-abs(b[s]))
+def _pow_core_lanes(a, b, out):
+    for s in range(0, a.size, LANES):
+        vstore(out, s, vpow_core(vload(a, s), vload(b, s)))
 
 
-def test_lane_pow_and_exp_are_the_scalar_functions_bit_for_bit():
-    """vpow and vexp (the pair viscosity of the chord rule, rheology.chord_viscosity_lanes) call
-    the libm function of the scalar a ** b and math.exp per lane: the same bits as compiled
-    scalar code."""
-    got, want = np.zeros((3, A.size)), np.zeros((3, A.size))
-    _transcendental(A, B, got)
-    _transcendental_scalar(A, B, want)
-    for k in range(3):
-        assert np.array_equal(got[k], want[k]), k
-    assert np.allclose(got[1], np.abs(A) ** 0.3, rtol=1e-15, atol=0.0)
-    assert np.allclose(got[2], np.exp(-np.abs(B)), rtol=1e-15, atol=0.0)
+def _pow_core(a, b):
+    pad = (-a.size) % LANES
+    ap, bp = np.concatenate([a, np.ones(pad)]), np.concatenate([b, np.ones(pad)])
+    out = np.zeros(ap.size)
+    _pow_core_lanes(ap, bp, out)
+    return out[: a.size]
 
 
 @njit(error_model="numpy")

@@ -239,6 +239,9 @@ def advice(ds: xr.Dataset, k: int) -> str:
     fs = float(ds["safety_factor"].values[k])
     if kind == "monotone" and fs == G.FS_ASYMPTOTIC:
         return ""
+    if kind == "monotone" and not np.isfinite(float(ds["roundoff_sd"].values[k])):
+        return ("repeats at the finest level (--skins 3) would tell whether these steps are "
+                "larger than the round-off scatter")
     resolution = float(ds.attrs.get("arrival_resolution_s", ds.attrs["gauge_interval_s"]))
     by_step = resolution < float(ds.attrs["gauge_interval_s"])
     if kind == "monotone":

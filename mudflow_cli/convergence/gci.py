@@ -19,7 +19,8 @@ What is reported (docs/convergence.md, "The rules"):
   cannot resolve (|e| <= max(2 sqrt(2) sigma, resolution): the scatter of two runs of sd sigma
   each, or the resolution of the value itself, e.g. a gauge's sampling interval) give no order
   (NaN) and say why;
-- Fs = 1.25 when the observed p lies within [0.5, 2 x formal order], else Fs = 3 (Roache 1998);
+- Fs = 1.25 when the observed p lies within [0.5, 2 x formal order] and the round-off scatter
+  was measured (repeats at the finest level), else Fs = 3 (Roache 1998);
 - the p in the GCI: the observed one inside that range; outside it, the smaller of the observed
   and the formal order (a ladder is never credited with more than the formal order); with no
   observed order, the formal order and Fs = 3 (Roache's two-grid GCI from the two finest levels);
@@ -142,8 +143,11 @@ def grid_convergence(h, phi, formal_order: float = DEFAULT_FORMAL_ORDER,
                      noise_sd: float = 0.0, resolution: float = 0.0) -> GridConvergence:
     """The procedure above on levels ``h`` (spacings, any order) with values ``phi``; levels with
     a non-finite value are left out (the caller says which). ``noise_sd``: sd of a single run's
-    value (round-off), ``resolution``: the step to which a value is known (both 0: every
-    difference at face value)."""
+    value (round-off; NaN: not measured), ``resolution``: the step to which a value is known
+    (both 0: every difference at face value). Without a measured round-off a monotone ladder
+    still gets its observed order, but never Fs = 1.25: a step that no repeat has compared with
+    the scatter is not known to be resolved (the differences are then tested against
+    ``resolution`` only)."""
     h = np.asarray(h, float)
     phi = np.asarray(phi, float)
     keep = np.isfinite(h) & np.isfinite(phi)
@@ -189,11 +193,18 @@ def grid_convergence(h, phi, formal_order: float = DEFAULT_FORMAL_ORDER,
     if not (math.isfinite(p) and abs(_model_residual(p, ratio, r21, r32)) < 1e-9):
         p = _monotone_root(ratio, r21, r32)        # a spurious root of eq. 3's |.|: bisect
     fs = safety_factor(p, formal_order)
+    unmeasured = not math.isfinite(noise_sd)
+    if unmeasured:                  # one run per level: its steps may be scatter
+        fs = FS_CONSERVATIVE
     p_gci = p if fs == FS_ASYMPTOTIC else min(p, float(formal_order))
     ext = richardson(phi1, phi2, r21, p)
     e_ext = abs((ext - phi1) / ext) if ext != 0 else nan
     if fs == FS_ASYMPTOTIC:
         why = f"monotone, p = {p:.3g} within [{ORDER_MIN:g}, {2 * formal_order:g}]: Fs = 1.25"
+    elif unmeasured:
+        why = (f"monotone, p = {p:.3g}, but the round-off scatter is not measured (one run at "
+               f"the finest level): the steps may be scatter, so not taken as the asymptotic "
+               f"range, Fs = 3 with p = {p_gci:.3g} in the GCI")
     else:
         why = (f"monotone, but p = {p:.3g} outside [{ORDER_MIN:g}, {2 * formal_order:g}]: not "
                f"in the asymptotic range, Fs = 3 with p = {p_gci:.3g} in the GCI")

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from mudflow_cli.engine.flags import FASTMATH
-from mudflow_cli.engine.simd import vexp, vpow, vselect, vsplat
+from mudflow_cli.engine.simd import vexp_core, vpow_core, vselect, vsplat
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -58,19 +58,23 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     (eq. 2); eta = tau_bar / c, capped at eta_cap (where eta(c) itself is at the cap, tau is
     linear in g and the cap is the pair's viscosity). tau'' c^2 = n (n - 1) K c^n - tau_c (B c)^2
     e^(-B c), so with rel = dlt / c <= 2 every lane is finite for any c >= 0 (c = 0 counts as
-    1e-300: eta(0), the cap for n < 1)."""
+    1e-300: eta(0), the cap for n < 1). e^(-B c) and c^n are simd.vexp_core and vpow_core, within
+    1 ulp each (not libm's bits)."""
     cp = vselect(c > 1e-300, c, vsplat(1e-300))
-    rel = dlt / cp
+    icp = 1.0 / cp
+    rel = dlt * icp
     rel = vselect(rel < 2.0, rel, vsplat(2.0))
     x = B * cp
-    ex = vexp(-x)
+    # e^(-x), x clipped to 700: beyond, 1 - e^(-x) is 1 and x^2 e^(-x) < 1e-298 either way
+    ex = vexp_core(-vselect(x < 700.0, x, vsplat(700.0)))
     plastic = tau_c * vselect(x < 1e-5, x * (1.0 - 0.5 * x), 1.0 - ex)
     if n_index == 1.0:
         power = K * cp
     else:
-        power = K * vpow(cp, vsplat(n_index))
+        # c^n within 1 ulp (below e^-708, only for n > 1 as c -> 0: e^-708, ~3e-308)
+        power = K * vpow_core(cp, vsplat(n_index))
     tau = power + plastic
     curv = n_index * (n_index - 1.0) * power - tau_c * (x * x) * ex       # tau''(c) c^2
-    eta = (tau + curv * (rel * rel) / 24.0) / cp
-    eta = vselect(tau / cp < eta_cap, eta, vsplat(eta_cap))
+    eta = (tau + curv * (rel * rel) * (1.0 / 24.0)) * icp
+    eta = vselect(tau < eta_cap * cp, eta, vsplat(eta_cap))
     return vselect(eta < eta_cap, eta, vsplat(eta_cap))

@@ -9,6 +9,12 @@ same scalar expression computes, and a sum over lanes (`vsum`) is done in one fi
 ((l0 + l1) + l2) + l3 ...: the same bits on any thread count and from a cached or a fresh
 compile. `tests/test_simd.py` holds every operation against numpy, lane by lane, bit for bit.
 
+Elementary functions (`vexp`, `vlog`, `vpow` and the range-limited `vexp_core`, `vlog_core` the
+chord pair viscosity uses) are fdlibm's algorithms written in these operations: within 1 ulp of
+the correctly rounded result (pow through log a in two parts and an exact product), four lanes
+for about the price of one libm call, and, having no fast-math flag either, the same bits everywhere. They are not
+libm's bits: a lane of vexp may differ from math.exp by 1 ulp.
+
 Arithmetic operators work between two vectors and between a vector and a scalar (the scalar is
 broadcast first): `a * 2.0 + b`. Comparisons give a `Mask`, which `vselect(mask, a, b)` turns
 into a lane-wise choice. This is the only module of mudsph that knows about vector registers:
@@ -18,10 +24,11 @@ LANES is 4 (256-bit AVX2 registers). 8 (AVX-512) was measured slower here: bench
 "Vector width".
 """
 
+import math
 import operator
 
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic, models, overload, register_model
 
@@ -157,6 +164,16 @@ def vsqrt(typingctx, a):
 
 
 @intrinsic
+def vfma(typingctx, a, b, c):
+    """a b + c of every lane with one rounding (llvm.fma: IEEE fusedMultiplyAdd, the same bits
+    from the CPU's FMA unit or, without one, from libm's fma). Only for the exact products of
+    the elementary functions below: the pair terms never fuse (no `contract`)."""
+    def codegen(context, builder, sig, args):
+        return builder.call(_llvm_fn(builder, "llvm.fma", 3), list(args))
+    return vec_t(a, b, c), codegen
+
+
+@intrinsic
 def vabs(typingctx, a):
     """|a| of every lane."""
     def codegen(context, builder, sig, args):
@@ -164,19 +181,53 @@ def vabs(typingctx, a):
     return vec_t(a), codegen
 
 
-@intrinsic
-def vpow(typingctx, a, b):
-    """a ** b of every lane (LLVM's llvm.pow, the libm pow a scalar a ** b calls, per lane)."""
-    def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.pow", 2), [args[0], args[1]])
-    return vec_t(a, b), codegen
+_I64 = ir.IntType(64)
+_MAGIC = 0x4330000000000000        # the bits of 2^52: 2^52 + n holds the integer n in its low bits
+
+
+def _ivty():
+    return ir.VectorType(_I64, LANES)
+
+
+def _isplat(value):
+    return ir.Constant(_ivty(), [ir.Constant(_I64, value)] * LANES)
+
+
+def _dsplat(value):
+    return ir.Constant(_vty(), [ir.Constant(ir.DoubleType(), value)] * LANES)
 
 
 @intrinsic
-def vexp(typingctx, a):
-    """exp(a) of every lane (llvm.exp: the libm exp of math.exp, per lane)."""
+def vexp2_int(typingctx, k):
+    """2^k of every lane, exactly, for lanes holding an integer k in [-1022, 1023] (any other
+    lane: anything): the bits (k + 1023) << 52, built without an integer conversion (2^52 +
+    k + 1023 holds k + 1023 in its low bits)."""
     def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.exp", 1), [args[0]])
+        biased = builder.fadd(args[0], _dsplat(float(2 ** 52 + 1023)))
+        bits = builder.shl(builder.bitcast(biased, _ivty()), _isplat(52))
+        return builder.bitcast(bits, _vty())
+    return vec_t(k), codegen
+
+
+@intrinsic
+def vexponent(typingctx, a):
+    """The biased exponent field of every lane's bits, as a double (0 ... 2047; 1023 for
+    [1, 2))."""
+    def codegen(context, builder, sig, args):
+        bits = builder.lshr(builder.bitcast(args[0], _ivty()), _isplat(52))
+        bits = builder.and_(bits, _isplat(0x7FF))
+        as_double = builder.bitcast(builder.or_(bits, _isplat(_MAGIC)), _vty())
+        return builder.fsub(as_double, _dsplat(float(2 ** 52)))
+    return vec_t(a), codegen
+
+
+@intrinsic
+def vmantissa(typingctx, a):
+    """Every lane with its exponent field set to 1023 and its sign cleared: the m in [1, 2) of
+    a = m 2^e for a normal a."""
+    def codegen(context, builder, sig, args):
+        bits = builder.and_(builder.bitcast(args[0], _ivty()), _isplat(0x000FFFFFFFFFFFFF))
+        return builder.bitcast(builder.or_(bits, _isplat(0x3FF0000000000000)), _vty())
     return vec_t(a), codegen
 
 
@@ -312,3 +363,180 @@ def _vsplat_any(x):
     if _is_scalar(x):
         return lambda x: vsplat(x)
     return None
+
+
+# -- elementary functions, in lanes -----------------------------------------------------------
+#
+# exp and log as fdlibm computes them (Sun's e_exp.c and e_log.c: the same reductions and
+# minimax coefficients), written in the vector operations above, so that four lanes cost about
+# what one libm call does. Both are within 1 ulp of the correctly rounded result over their
+# whole range (tests/test_simd.py measures it against numpy); they are not libm's bits.
+
+_LN2_HI = 6.93147180369123816490e-01      # ln 2 split so that k ln2_hi is exact for |k| < 2^11
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.44269504088896338700e+00
+_EXP_P1 = 1.66666666666666019037e-01
+_EXP_P2 = -2.77777777770155933842e-03
+_EXP_P3 = 6.61375632143793436117e-05
+_EXP_P4 = -1.65339022054652515390e-06
+_EXP_P5 = 4.13813679705723846039e-08
+_EXP_OVER = 7.09782712893383973096e+02    # exp(x) = inf above
+_EXP_UNDER = -7.45133219101941108420e+02  # exp(x) = 0 below
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+_SQRT2 = 1.4142135623730951
+_TWO54 = 18014398509481984.0             # 2^54: lifts a subnormal into the normal range
+_TINY = 2.2250738585072014e-308          # the smallest normal double
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vexp_core(x):
+    """exp(x) of every lane for x in [-708.3, 709.7] (normal results; any other lane:
+    anything), within 1 ulp: x = k ln 2 + r, |r| <= ln 2 / 2, exp(r) = 1 + 2r / (2 - R(r)) with
+    fdlibm's minimax R, times 2^k. vexp adds the limits."""
+    k = vrint(x * _INV_LN2)
+    hi = x - k * _LN2_HI
+    lo = k * _LN2_LO
+    r = hi - lo
+    t = r * r
+    c = r - t * (_EXP_P1 + t * (_EXP_P2 + t * (_EXP_P3 + t * (_EXP_P4 + t * _EXP_P5))))
+    return (1.0 - ((lo - (r * c) / (2.0 - c)) - hi)) * vexp2_int(k)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vexp(x):
+    """exp(x) of every lane, within 1 ulp (vexp_core), over the whole range: 2^k applied in two
+    exact factors, so that results near the overflow and subnormal ones are kept; +inf above
+    709.78, 0 below -745.13; a NaN lane gives NaN."""
+    xc = vselect(x > _EXP_OVER, vsplat(0.0), x)          # keep the arithmetic finite ...
+    xc = vselect(xc < _EXP_UNDER, vsplat(0.0), xc)
+    k = vrint(xc * _INV_LN2)
+    hi = xc - k * _LN2_HI
+    lo = k * _LN2_LO
+    r = hi - lo
+    t = r * r
+    c = r - t * (_EXP_P1 + t * (_EXP_P2 + t * (_EXP_P3 + t * (_EXP_P4 + t * _EXP_P5))))
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    ka = vrint(k * 0.5)                                   # 2^k = 2^ka 2^(k - ka): both normal
+    y = (y * vexp2_int(ka)) * vexp2_int(k - ka)           # for k in [-1075, 1024]
+    y = vselect(x > _EXP_OVER, vsplat(math.inf), y)      # ... and place the limits after
+    return vselect(x < _EXP_UNDER, vsplat(0.0), y)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vlog_core(a):
+    """Natural logarithm of every lane for a positive normal a (any other lane: anything),
+    within 1 ulp: a = 2^k (1 + f), sqrt(2)/2 <= 1 + f < sqrt(2), log(1 + f) = f - (f^2/2 -
+    s (f^2/2 + R(s^2))), s = f / (2 + f), R fdlibm's minimax polynomial. vlog adds the
+    limits."""
+    e = vexponent(a) - 1023.0
+    m = vmantissa(a)
+    big = m > _SQRT2
+    m = vselect(big, m * 0.5, m)
+    k = vselect(big, e + 1.0, e)
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    hfsq = 0.5 * f * f
+    return k * _LN2_HI - ((hfsq - (s * (hfsq + (t2 + t1)) + k * _LN2_LO)) - f)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vlog(a):
+    """Natural logarithm of every lane, within 1 ulp (vlog_core), over the whole range:
+    subnormal lanes are scaled by 2^54 first; log(0) = -inf, log(+inf) = +inf, NaN for a < 0 or
+    NaN."""
+    sub = a < _TINY
+    b = vselect(sub, a * _TWO54, a)
+    y = vlog_core(b) - vselect(sub, vsplat(54.0 * _LN2_HI), vsplat(0.0)) \
+        - vselect(sub, vsplat(54.0 * _LN2_LO), vsplat(0.0))
+    y = vselect(veq(a, vsplat(0.0)), vsplat(-math.inf), y)
+    y = vselect(veq(a, vsplat(math.inf)), vsplat(math.inf), y)
+    return vselect(a >= 0.0, y, vsplat(math.nan))       # a < 0 and NaN lanes
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _two_product(a, b):
+    """(p, e) with p = fl(a b) and p + e = a b exactly: e = fma(a, b, -p)."""
+    p = a * b
+    return p, vfma(a, b, -p)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _log_parts(a, koff):
+    """log(a 2^-koff) = hi + lo to about 2^-60 relative, for a positive normal a: vlog_core's
+    reduction and polynomial, with f^2 / 2 exact (_two_product) and the large terms k ln 2_hi +
+    f - f^2/2 summed with their rounding errors (two-sum); the small ones in plain doubles."""
+    e = vexponent(a) - 1023.0 - koff
+    m = vmantissa(a)
+    big = m > _SQRT2
+    m = vselect(big, m * 0.5, m)
+    k = vselect(big, e + 1.0, e)
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    ff, ffe = _two_product(f, f)
+    hh = 0.5 * ff                                        # f^2 / 2 = hh + 0.5 ffe, exactly
+    small = s * (hh + (t2 + t1)) - 0.5 * ffe + k * _LN2_LO
+    a1 = f - hh                                          # |f| >= f^2 / 2: fast two-sum
+    a1e = (f - a1) - hh
+    kh = k * _LN2_HI                                     # exact: k has at most 11 bits
+    b1 = kh + a1                                         # two-sum
+    bb = b1 - kh
+    b1e = (kh - (b1 - bb)) + (a1 - bb)
+    lo = b1e + (a1e + small)
+    hi = b1 + lo
+    return hi, lo - (hi - b1)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vpow_core(a, b):
+    """a ** b of every lane for a positive normal a (any other lane: anything), within 1 ulp for
+    |b| <= 2 (2 ulp for |b| <= 40: the polynomial's rounding, times b) where a ** b lies in
+    [e^-708, e^709], and clipped to that range elsewhere (about 3e-308 and
+    8e307): e^(y + dy) = e^y (1 + dy), y + dy = b log a with log a in two parts (_log_parts)
+    and the product exact (_two_product). vpow has the whole range and the limits."""
+    hi, lo = _log_parts(a, vsplat(0.0))
+    p, pe = _two_product(b, hi)
+    pe = pe + b * lo
+    y = p + pe
+    dy = pe - (y - p)
+    y = vselect(y > -708.0, y, vsplat(-708.0))
+    r = vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
+    return r + r * dy
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vpow(a, b):
+    """a ** b of every lane, within 1 ulp for |b| <= 2 (vpow_core) over the whole range: subnormal a are
+    scaled by 2^54 first, results beyond e^709.78 are inf and below e^-745.13 zero (subnormal
+    ones kept); 0 ** b = 0 for b > 0 and inf for b < 0, inf ** b the reverse, a ** 0 = 1 (also
+    for a NaN a), NaN for a < 0 or a NaN a."""
+    safe = vselect(a > 0.0, a, vsplat(1.0))               # 0, inf, NaN, a < 0: placed below
+    safe = vselect(safe < math.inf, safe, vsplat(1.0))
+    sub = safe < _TINY
+    hi, lo = _log_parts(vselect(sub, safe * _TWO54, safe), vselect(sub, vsplat(54.0),
+                                                                     vsplat(0.0)))
+    p, pe = _two_product(b, hi)
+    pe = pe + b * lo
+    y = p + pe
+    r = vexp(y)
+    r = r + r * (pe - (y - p))
+    r = vselect(y > _EXP_OVER, vsplat(math.inf), r)      # the limits are vexp's (its result
+    r = vselect(y < _EXP_UNDER, vsplat(0.0), r)          # times 1 + dy keeps them finite)
+    zero = veq(a, vsplat(0.0))
+    r = vselect(zero, vselect(b > 0.0, vsplat(0.0), vsplat(math.inf)), r)
+    r = vselect(veq(a, vsplat(math.inf)), vselect(b > 0.0, vsplat(math.inf), vsplat(0.0)), r)
+    r = vselect(a >= 0.0, r, vsplat(math.nan))
+    return vselect(veq(b, vsplat(0.0)), vsplat(1.0), r)
