@@ -33,7 +33,7 @@ LAM = (900.0 / 19.0) / R             # length ratio that takes tau_c from 19 to 
 # and failed it at 0.1 and 0.15). The arrival times agree to 1e-11 in every case. A dimensional
 # error would be O(1).
 REL = 1e-4
-REL_TIME = 1e-6                      # sample times (sums of steps) measured within 1e-8, arrivals 1e-11
+REL_TIME = 1e-6          # sample times (sums of steps) measured within 1e-8, arrivals 1e-11
 
 
 def coarse_lab_case():

@@ -84,7 +84,8 @@ def test_lane_exp_and_log_are_within_one_ulp_over_their_range():
     assert ulps(got[0], np.exp(x)).max() <= 1.0
     assert np.array_equal(got[3], got[0])              # the core is vexp inside the range
     a = np.concatenate([10.0 ** rng.uniform(-307.0, 308.0, 200_000),
-                        rng.uniform(0.5, 2.0, 50_000), math.sqrt(2.0) * (1 + np.arange(-5, 6) * 1e-16)])
+                        rng.uniform(0.5, 2.0, 50_000),
+                        math.sqrt(2.0) * (1 + np.arange(-5, 6) * 1e-16)])
     got = elementary(a)
     assert ulps(got[1], np.log(a)).max() <= 1.0
     assert np.array_equal(got[4], got[1])

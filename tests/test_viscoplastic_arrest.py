@@ -336,10 +336,11 @@ def test_deposit_front_on_a_slope_follows_coussot():
     runout 38.7 l, -18.3 %).
     Measured: runout -18.3 % (the plastic bound's), tip profile - Coussot: mean +1.2 dp, max
     1.8 dp, rms 1.25 dp, at most 0.8 dp above the bound; the tip still creeps 0.15 dp per 0.3 s
-    at 1.5 s (0.5 dp with the defaults of 0.3.0, at the limit). At dp = l / 2 (benchmark): runout -17.0 %, tip profile +1.0 l mean, 1.1 l rms.
+    at 1.5 s (0.5 dp with the defaults of 0.3.0, at the limit). At dp = l / 2 (benchmark):
+    runout -17.0 %, tip profile +1.0 l mean, 1.1 l rms.
     Round-off (0.5.0, three Verlet skins 0.15 / 0.2 / 0.25, i.e. three summation orders): runout
     -4.1 ... +0.6 %, mean profile - Coussot -0.20 ... +0.27 dp, its minimum -1.1 ... -2.2 dp, tip
-    creep 0.25 ... 0.5 dp; 0.4.0 gave +0.41 / -0.19 dp mean, minimum +0.2 / -2.1 dp, creep 0.5 /
+    creep 0.25 ... 0.5 dp; 0.4.0 gave +0.41 / -0.19 dp mean, minimum -0.8 / -2.1 dp, creep 0.5 /
     2.0 dp for skins 0.2 / 0.15, and at 0.25 its implicit solve stalled at t = 1.40 s. So the
     profile is held by its mean (within 0.75 dp) and pointwise only to 2.5 dp below: a coarse
     (4.9 dp deep) chaotic release, whose pointwise tip shape is the round-off's."""

@@ -9,16 +9,16 @@ same scalar expression computes, and a sum over lanes (`vsum`) is done in one fi
 ((l0 + l1) + l2) + l3 ...: the same bits on any thread count and from a cached or a fresh
 compile. `tests/test_simd.py` holds every operation against numpy, lane by lane, bit for bit.
 
-Elementary functions (`vexp`, `vlog`, `vpow` and the range-limited `vexp_core`, `vlog_core` the
-chord pair viscosity uses) are fdlibm's algorithms written in these operations: within 1 ulp of
-the correctly rounded result (pow through log a in two parts and an exact product), four lanes
-for about the price of one libm call, and, having no fast-math flag either, the same bits everywhere. They are not
-libm's bits: a lane of vexp may differ from math.exp by 1 ulp.
+Elementary functions (`vexp`, `vlog`, `vpow` and the range-limited `vexp_core`, `vpow_core`
+the chord pair viscosity uses) are fdlibm's algorithms written in these operations: within 1 ulp
+of the correctly rounded result (pow through log a in two parts and an exact product), four
+lanes for about the price of one libm call, and, having no fast-math flag either, the same bits
+everywhere. They are not libm's bits: a lane of vexp may differ from math.exp by 1 ulp.
 
 Arithmetic operators work between two vectors and between a vector and a scalar (the scalar is
 broadcast first): `a * 2.0 + b`. Comparisons give a `Mask`, which `vselect(mask, a, b)` turns
 into a lane-wise choice. This is the only module of mudsph that knows about vector registers:
-the pair kernels (pairs.py) use these names, nothing else does.
+the engine's pair kernels use these names, nothing else does.
 
 LANES is 4 (256-bit AVX2 registers). 8 (AVX-512) was measured slower here: benchmarks/README.md,
 "Vector width".
@@ -519,10 +519,10 @@ def vpow_core(a, b):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def vpow(a, b):
-    """a ** b of every lane, within 1 ulp for |b| <= 2 (vpow_core) over the whole range: subnormal a are
-    scaled by 2^54 first, results beyond e^709.78 are inf and below e^-745.13 zero (subnormal
-    ones kept); 0 ** b = 0 for b > 0 and inf for b < 0, inf ** b the reverse, a ** 0 = 1 (also
-    for a NaN a), NaN for a < 0 or a NaN a."""
+    """a ** b of every lane, within 1 ulp for |b| <= 2 (vpow_core) over the whole range:
+    subnormal a are scaled by 2^54 first, results beyond e^709.78 are inf and below e^-745.13
+    zero (subnormal ones kept); 0 ** b = 0 for b > 0 and inf for b < 0, inf ** b the reverse,
+    a ** 0 = 1 (also for a NaN a), NaN for a < 0 or a NaN a."""
     safe = vselect(a > 0.0, a, vsplat(1.0))               # 0, inf, NaN, a < 0: placed below
     safe = vselect(safe < math.inf, safe, vsplat(1.0))
     sub = safe < _TINY
