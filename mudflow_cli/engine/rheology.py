@@ -65,7 +65,8 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     rel = dlt * icp
     rel = vselect(rel < 2.0, rel, vsplat(2.0))
     x = B * cp
-    # e^(-x), x clipped to 700: beyond, 1 - e^(-x) is 1 and x^2 e^(-x) < 1e-298 either way
+    # e^(-x), x clipped to 700: beyond, 1 - e^(-x) is 1 to the bit and x^2 e^(-x) stays below
+    # 1e-280 (either way) for any shear rate below 1e7 1/s
     ex = vexp_core(-vselect(x < 700.0, x, vsplat(700.0)))
     plastic = tau_c * vselect(x < 1e-5, x * (1.0 - 0.5 * x), 1.0 - ex)
     if n_index == 1.0:
