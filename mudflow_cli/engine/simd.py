@@ -395,17 +395,24 @@ _TINY = 2.2250738585072014e-308          # the smallest normal double
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def vexp_core(x):
-    """exp(x) of every lane for x in [-708.3, 709.7] (normal results; any other lane:
-    anything), within 1 ulp: x = k ln 2 + r, |r| <= ln 2 / 2, exp(r) = 1 + 2r / (2 - R(r)) with
-    fdlibm's minimax R, times 2^k. vexp adds the limits."""
+def _exp_reduced(x):
+    """(k, e^r) with x = k ln 2 + r, |r| <= ln 2 / 2, for a finite x: k = rint(x / ln 2), and
+    e^r = 1 + 2r / (2 - R(r)) with fdlibm's minimax R, within 1 ulp."""
     k = vrint(x * _INV_LN2)
     hi = x - k * _LN2_HI
     lo = k * _LN2_LO
     r = hi - lo
     t = r * r
     c = r - t * (_EXP_P1 + t * (_EXP_P2 + t * (_EXP_P3 + t * (_EXP_P4 + t * _EXP_P5))))
-    return (1.0 - ((lo - (r * c) / (2.0 - c)) - hi)) * vexp2_int(k)
+    return k, 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vexp_core(x):
+    """exp(x) of every lane for x in [-708.3, 709.7] (normal results; any other lane:
+    anything), within 1 ulp: e^r 2^k (_exp_reduced). vexp adds the limits."""
+    k, y = _exp_reduced(x)
+    return y * vexp2_int(k)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -415,13 +422,7 @@ def vexp(x):
     709.78, 0 below -745.13; a NaN lane gives NaN."""
     xc = vselect(x > _EXP_OVER, vsplat(0.0), x)          # keep the arithmetic finite ...
     xc = vselect(xc < _EXP_UNDER, vsplat(0.0), xc)
-    k = vrint(xc * _INV_LN2)
-    hi = xc - k * _LN2_HI
-    lo = k * _LN2_LO
-    r = hi - lo
-    t = r * r
-    c = r - t * (_EXP_P1 + t * (_EXP_P2 + t * (_EXP_P3 + t * (_EXP_P4 + t * _EXP_P5))))
-    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    k, y = _exp_reduced(xc)
     ka = vrint(k * 0.5)                                   # 2^k = 2^ka 2^(k - ka): both normal
     y = (y * vexp2_int(ka)) * vexp2_int(k - ka)           # for k in [-1075, 1024]
     y = vselect(x > _EXP_OVER, vsplat(math.inf), y)      # ... and place the limits after
@@ -429,12 +430,11 @@ def vexp(x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def vlog_core(a):
-    """Natural logarithm of every lane for a positive normal a (any other lane: anything),
-    within 1 ulp: a = 2^k (1 + f), sqrt(2)/2 <= 1 + f < sqrt(2), log(1 + f) = f - (f^2/2 -
-    s (f^2/2 + R(s^2))), s = f / (2 + f), R fdlibm's minimax polynomial. vlog adds the
-    limits."""
-    e = vexponent(a) - 1023.0
+def _log_reduced(a, koff):
+    """(k, f, s, R) with a 2^-koff = 2^k (1 + f), sqrt(2)/2 <= 1 + f < sqrt(2), s = f / (2 + f)
+    and R = R(s^2) fdlibm's minimax polynomial, for a positive normal a: log(1 + f) = f - (f^2/2
+    - s (f^2/2 + R))."""
+    e = vexponent(a) - 1023.0 - koff
     m = vmantissa(a)
     big = m > _SQRT2
     m = vselect(big, m * 0.5, m)
@@ -445,8 +445,16 @@ def vlog_core(a):
     w = z * z
     t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
     t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    return k, f, s, t2 + t1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def vlog_core(a):
+    """Natural logarithm of every lane for a positive normal a (any other lane: anything),
+    within 1 ulp: k ln 2 + log(1 + f) (_log_reduced). vlog adds the limits."""
+    k, f, s, r = _log_reduced(a, vsplat(0.0))
     hfsq = 0.5 * f * f
-    return k * _LN2_HI - ((hfsq - (s * (hfsq + (t2 + t1)) + k * _LN2_LO)) - f)
+    return k * _LN2_HI - ((hfsq - (s * (hfsq + r) + k * _LN2_LO)) - f)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -473,22 +481,13 @@ def _two_product(a, b):
 @njit(cache=True, error_model="numpy", inline="always")
 def _log_parts(a, koff):
     """log(a 2^-koff) = hi + lo to about 2^-60 relative, for a positive normal a: vlog_core's
-    reduction and polynomial, with f^2 / 2 exact (_two_product) and the large terms k ln 2_hi +
-    f - f^2/2 summed with their rounding errors (two-sum); the small ones in plain doubles."""
-    e = vexponent(a) - 1023.0 - koff
-    m = vmantissa(a)
-    big = m > _SQRT2
-    m = vselect(big, m * 0.5, m)
-    k = vselect(big, e + 1.0, e)
-    f = m - 1.0
-    s = f / (2.0 + f)
-    z = s * s
-    w = z * z
-    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
-    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    reduction and polynomial (_log_reduced), with f^2 / 2 exact (_two_product) and the large
+    terms k ln 2_hi + f - f^2/2 summed with their rounding errors (two-sum); the small ones in
+    plain doubles."""
+    k, f, s, r = _log_reduced(a, koff)
     ff, ffe = _two_product(f, f)
     hh = 0.5 * ff                                        # f^2 / 2 = hh + 0.5 ffe, exactly
-    small = s * (hh + (t2 + t1)) - 0.5 * ffe + k * _LN2_LO
+    small = s * (hh + r) - 0.5 * ffe + k * _LN2_LO
     a1 = f - hh                                          # |f| >= f^2 / 2: fast two-sum
     a1e = (f - a1) - hh
     kh = k * _LN2_HI                                     # exact: k has at most 11 bits
@@ -501,17 +500,24 @@ def _log_parts(a, koff):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _b_log_a(a, b, koff):
+    """(y, dy) with y + dy = b log(a 2^-koff) to about 2^-60 relative, y = fl(y + dy): log in
+    two parts (_log_parts), the product b hi exact (_two_product)."""
+    hi, lo = _log_parts(a, koff)
+    p, pe = _two_product(b, hi)
+    pe = pe + b * lo
+    y = p + pe
+    return y, pe - (y - p)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def vpow_core(a, b):
     """a ** b of every lane for a positive normal a (any other lane: anything), within 1 ulp for
     |b| <= 2 (2 ulp for |b| <= 40: the polynomial's rounding, times b) where a ** b lies in
     [e^-708, e^709], and clipped to that range elsewhere (about 3e-308 and
     8e307): e^(y + dy) = e^y (1 + dy), y + dy = b log a with log a in two parts (_log_parts)
     and the product exact (_two_product). vpow has the whole range and the limits."""
-    hi, lo = _log_parts(a, vsplat(0.0))
-    p, pe = _two_product(b, hi)
-    pe = pe + b * lo
-    y = p + pe
-    dy = pe - (y - p)
+    y, dy = _b_log_a(a, b, vsplat(0.0))
     y = vselect(y > -708.0, y, vsplat(-708.0))
     r = vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
     return r + r * dy
@@ -526,13 +532,10 @@ def vpow(a, b):
     safe = vselect(a > 0.0, a, vsplat(1.0))               # 0, inf, NaN, a < 0: placed below
     safe = vselect(safe < math.inf, safe, vsplat(1.0))
     sub = safe < _TINY
-    hi, lo = _log_parts(vselect(sub, safe * _TWO54, safe), vselect(sub, vsplat(54.0),
-                                                                     vsplat(0.0)))
-    p, pe = _two_product(b, hi)
-    pe = pe + b * lo
-    y = p + pe
+    y, dy = _b_log_a(vselect(sub, safe * _TWO54, safe), b,
+                     vselect(sub, vsplat(54.0), vsplat(0.0)))
     r = vexp(y)
-    r = r + r * (pe - (y - p))
+    r = r + r * dy
     r = vselect(y > _EXP_OVER, vsplat(math.inf), r)      # the limits are vexp's (its result
     r = vselect(y < _EXP_UNDER, vsplat(0.0), r)          # times 1 + dy keeps them finite)
     zero = veq(a, vsplat(0.0))
