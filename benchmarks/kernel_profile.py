@@ -28,11 +28,11 @@ from mudflow_cli.engine.simd import LANES
 
 ROOT = Path(__file__).resolve().parents[1]
 KERNELS = {
-    rates: ["density_strain_pass", "momentum_pass", "particle_terms"],
+    rates: ["density_strain_pass", "pair_viscosity_pass", "momentum_pass", "particle_terms"],
     boundary: ["wall_pressure_pass", "wall_contact"],
     integrate: ["predictor", "corrector", "max_displacement2", "outflow_and_check", "time_step",
                 "advance_density", "implicit_rhs", "add_viscous"],
-    clusters: ["build_cluster_lists", "build_layout", "columns_of", "gather"],
+    clusters: ["build_cluster_lists", "reverse_entries", "build_layout", "columns_of", "gather"],
     iv: ["apply_pair_operator", "adami_wall_velocity", "stress_of", "stress_divergence",
          "gradient_inverse", "cg_solve", "xpby2", "combine", "mdot", "residual_op", "op_from",
          "precondition", "axpy2"],

@@ -249,7 +249,7 @@ def test_pass1_is_its_lane_order_emulation_bit_for_bit(flowing):
     for end, cl, f, start, (end0, cl0, f0) in ((near[0], near[1], near[2], e.ff_start,
                                                  e.near[:3]),
                                                 (near[3], near[4], near[5], e.fw_start,
-                                                 e.near[3:])):
+                                                 e.near[3:6])):
         assert np.array_equal(end, end0)                     # the step's packing, again
         for t in range(e.n_fluid_targets):
             k0, k1 = start[t], end[t]
@@ -279,8 +279,8 @@ def test_pass2_and_operator_are_their_lane_order_emulation_bit_for_bit(flowing):
     blocks = [np.zeros(n) for _ in range(6)]                          # qxx qxy qyy pxx pxy pyy
     rates.momentum_pass(e.lists, e.box, e.model, e.slots, e.wall_slots, x, y, e.us, e.vs,
                         e.mass, e.irho, e.prho2, e.support, e.eta, e.txx, e.txy, e.tyy,
-                        np.zeros(n), np.zeros(n), e.fslot, e.near, viscous, *op, *blocks, ax,
-                        ay)
+                        np.zeros(n), np.zeros(n), e.fslot, e.near, e._chord[1], viscous, *op,
+                        *blocks, ax, ay)
     fs, ws, nr, m = e.slots, e.wall_slots, e.near, e.model
     want_ax, want_ay, coef = np.zeros(n), np.zeros(n), np.zeros_like(op[0])
     pxx, pyy, qxx, qyy = (np.zeros(n) for _ in range(4))

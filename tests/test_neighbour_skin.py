@@ -67,7 +67,7 @@ def test_near_pairs_are_the_list_entries_inside_the_support(tmp_path, boundary):
     e = Engine(parts, engine_options(case, flume))
     while e.time < 0.1:
         assert e.step(e.next_dt().dt)
-    ff_end, ff_cl, ff_f, fw_end, fw_cl, fw_f = e.near
+    ff_end, ff_cl, ff_f, fw_end, fw_cl, fw_f, ff_k = e.near
     x, y, h = e.xs, e.ys, e.o.h                   # the state of the last force evaluation
     fmax = abs(kernel_f(0.0, h))                  # near 2h F is tiny: an absolute tolerance
     skipped = 0
@@ -90,3 +90,7 @@ def test_near_pairs_are_the_list_entries_inside_the_support(tmp_path, boundary):
                                    atol=1e-12 * fmax)
             skipped += (start[t + 1] - start[t]) - len(kept)
     assert skipped > 0                            # the skin held entries to leave out
+    for t in range(e.n_fluid_targets):            # ff_k: each packed entry's list entry
+        k = np.arange(e.ff_start[t], ff_end[t])
+        assert np.array_equal(e.ff_cl[ff_k[k]], ff_cl[k])
+        assert np.all((ff_k[k] >= e.ff_start[t]) & (ff_k[k] < e.ff_start[t + 1]))

@@ -10,13 +10,16 @@ import numpy as np
 import pytest
 from numba import njit
 
-from mudflow_cli.config.case import validate_case
+from mudflow_cli.config.case import load_case, validate_case
 from mudflow_cli.engine import Engine
+from mudflow_cli.engine.clusters import lane_offsets
 from mudflow_cli.engine.momentum import chord_rate_lanes, moment_factor_lanes
 from mudflow_cli.engine.rheology import chord_viscosity_lanes, hb_viscosity
-from mudflow_cli.engine.simd import LANES, vload, vsplat, vstore
+from mudflow_cli.engine.simd import LANES, vabs, vload, vsplat, vstore
 from mudflow_cli.errors import UserError
+from mudflow_cli.geometry import build_particles
 from mudflow_cli.numerics_defaults import PAPER_READING
+from mudflow_cli.simulation import engine_options
 from sph_cases import channel, newtonian_options, poiseuille_series, tiny_flume_toml
 from test_engine_conservation import periodic_box
 
@@ -225,3 +228,58 @@ def test_pair_options_in_the_case_file():
         bad = tiny_flume_toml().replace("[numerics]\n", f'[numerics]\nmomentum = "stress"\n{line}\n')
         with pytest.raises(UserError, match="momentum = 'morris' or 'cleary'"):
             validate_case(tomllib.loads(bad), "case.toml")
+
+
+@njit(error_model="numpy")
+def _own_pair_viscosities(lists, box, fs, x, y, u, v, fslot, ff_end, ff_cl, K, n, tau_c, B, cap,
+                          out):
+    """Each target's chord viscosity of each of its `near` entries, computed by the target
+    itself (what pass 2 computed before 0.5.1), into out[entry LANES + lane]."""
+    for t in range(lists.n_fluid):
+        i = lists.targets[t]
+        si = fslot[i]
+        gi = fs.gdot[si]
+        for k in range(lists.ff_start[t], ff_end[t]):
+            s0 = ff_cl[k] * LANES
+            dx, dy, r2 = lane_offsets(x[i], y[i], fs.x, fs.y, s0, box)
+            gj = vload(fs.gdot, s0)
+            c = chord_rate_lanes(gi, gj, fs.lxx[si], fs.lxy[si], fs.lyx[si], fs.lyy[si],
+                                 vload(fs.lxx, s0), vload(fs.lxy, s0), vload(fs.lyx, s0),
+                                 vload(fs.lyy, s0), u[i] - vload(fs.u, s0), v[i] - vload(fs.v, s0),
+                                 dx, dy, r2)
+            vstore(out, k * LANES, chord_viscosity_lanes(c, vabs(gj - gi), K, n, tau_c, B, cap))
+
+
+def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_bit(tmp_path):
+    """rates.pair_viscosity_pass computes a fluid pair's chord viscosity once and writes it into
+    both particles' entries (clusters.reverse_entries): on a flowing tiny flume (the default
+    scheme), every `near` lane inside the support holds, to the bit, what its target computes
+    itself, and about half of them were written by the other particle's target."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
+    case = load_case(path, {})
+    parts, flume = build_particles(case)
+    e = Engine(parts, engine_options(case, flume))
+    assert e.chord_pairs
+    while e.time < 0.1:
+        assert e.step(e.next_dt().dt), e.status_reason
+    x, y, u, v = e.xs, e.ys, e.us, e.vs                  # the lists hold for this state
+    e._forces(x, y, u, v, e.rho)                         # a force evaluation at it
+    nr, m, lists = e.near, e.model, e.lists
+    own = np.zeros(nr.ff_f.size)
+    _own_pair_viscosities(lists, e.box, e.slots, x, y, u, v, e.fslot, nr.ff_end,
+                          nr.ff_cl, m.K, m.n_index, m.tau_c, m.B, m.eta_cap, own)
+    stored = np.zeros_like(own)
+    support = np.zeros(own.size, bool)                   # the near lanes inside r < 2h
+    theirs = 0
+    for t in range(lists.n_fluid):
+        ci = e.fslot[lists.targets[t]] // LANES
+        for k in range(lists.ff_start[t], nr.ff_end[t]):
+            q, lanes = nr.ff_k[k], slice(k * LANES, (k + 1) * LANES)
+            stored[lanes] = e._chord[1][q * LANES:(q + 1) * LANES]
+            support[lanes] = nr.ff_f[lanes] != 0.0
+            theirs += np.count_nonzero(support[lanes]) if nr.ff_cl[k] < ci else 0
+    assert support.sum() > 1000
+    assert np.array_equal(stored[support], own[support])
+    assert 0.3 < theirs / support.sum() < 0.6
+    assert np.ptp(own[support]) > 1.0                    # the pairs' viscosities differ

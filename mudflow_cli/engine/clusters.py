@@ -195,6 +195,84 @@ def build_cluster_lists(tx, ty, rc, col_start, bx0, bx1, by0, by1, x0, cw, ncol,
     return start, out
 
 
+@njit(cache=True, inline="always")
+def _entry_of(ff_cl, lo, hi, sorted_list, cl):
+    """The entry of cluster cl in the list ff_cl[lo:hi] (-1 if absent): a binary search where
+    the list is in cluster order (every list but those that wrap around a periodic x), a scan
+    otherwise."""
+    if sorted_list:
+        a = lo
+        b = hi
+        while a < b:
+            mid = (a + b) // 2
+            if ff_cl[mid] < cl:
+                a = mid + 1
+            else:
+                b = mid
+        return a if a < hi and ff_cl[a] == cl else -1
+    for q in range(lo, hi):
+        if ff_cl[q] == cl:
+            return q
+    return -1
+
+
+@njit(cache=True, parallel=True)
+def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
+    """Where each fluid pair sits in the other particle's list, for the pairs computed once
+    (rates.pair_viscosity_pass): for fluid target t (particle i, cluster ci = fslot[i] // LANES)
+    and each entry k whose cluster cj comes after ci, rev[k LANES + l] is the flat index
+    q LANES + (fslot[i] mod LANES) of i in the entry q of ci in the list of the particle at
+    lane l of cj; -1 for a filler, for every other entry, and where that list lacks ci (then the
+    pair lies beyond the support: a particle within 2h of a target is in its list, see the
+    module's docstring). Built per cluster ci: its targets' lists are walked together in cluster
+    order, so the LANES entries of ci in the lists of cj's particles are looked up once per
+    cluster pair, not once per target. Deterministic: each t's entries are written by its
+    cluster only."""
+    target_of = np.full(fslot.size, -1, np.int64)
+    for t in range(n_fluid):
+        target_of[targets[t]] = t
+    ordered = np.ones(n_fluid, np.bool_)        # lists in cluster order (binary search)
+    for t in prange(n_fluid):
+        for k in range(ff_start[t] + 1, ff_start[t + 1]):
+            if ff_cl[k] <= ff_cl[k - 1]:
+                ordered[t] = False
+                break
+    rev = np.full(ff_cl.size * LANES, -1, np.int64)
+    for ci in prange(fsrc.size // LANES):
+        ptr = np.zeros(LANES, np.int64)         # each lane's target: next entry, end
+        end = np.zeros(LANES, np.int64)
+        q = np.empty(LANES, np.int64)
+        for li in range(LANES):
+            i = fsrc[ci * LANES + li]
+            if i >= 0 and target_of[i] >= 0:
+                ptr[li] = ff_start[target_of[i]]
+                end[li] = ff_start[target_of[i] + 1]
+        while True:
+            cj = -1                             # the smallest cluster at the lists' heads
+            for li in range(LANES):
+                if ptr[li] < end[li] and (cj < 0 or ff_cl[ptr[li]] < cj):
+                    cj = ff_cl[ptr[li]]
+            if cj < 0:
+                break
+            if cj > ci:
+                for ln in range(LANES):
+                    j = fsrc[cj * LANES + ln]
+                    q[ln] = -1
+                    if j >= 0:
+                        tj = target_of[j]
+                        q[ln] = _entry_of(ff_cl, ff_start[tj], ff_start[tj + 1], ordered[tj],
+                                          ci)
+            for li in range(LANES):
+                if ptr[li] < end[li] and ff_cl[ptr[li]] == cj:
+                    if cj > ci:
+                        k = ptr[li]
+                        for ln in range(LANES):
+                            if q[ln] >= 0:
+                                rev[k * LANES + ln] = q[ln] * LANES + li
+                    ptr[li] += 1
+    return rev
+
+
 @njit(cache=True)
 def gather(src, a, out, fill):
     """out[s] = a[src[s]] for every slot, `fill` for the fillers. Serial: a few thousand copies

@@ -30,7 +30,8 @@ positional arguments (where order bugs hide).
 - `Near`: the list entries with at least one lane inside the kernel support (r < 2h), packed by
   pass 1 in list order with their F_ij per lane (0 outside the support): target t's are slots
   ff_start[t]:ff_end[t] of ff_cl (and LANES times that of ff_f), likewise for its wall
-  clusters. Every later pair loop of the force evaluation runs over them.
+  clusters; ff_k: the `Lists` entry (index into Lists.ff_cl) of each packed fluid entry. Every
+  later pair loop of the force evaluation runs over them.
 - `Operator`: the implicit viscous operator of eq. I1 frozen for one step
   (implicit_viscosity.py): per `Near` fluid entry and lane the pair coefficient s_ij (ff_coef;
   0 where the pair adds nothing), per wall entry and lane s_ij for "adami" walls (fw_coef); per
@@ -57,7 +58,7 @@ Model = namedtuple("Model", [
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
     "wall_shear", "wall_floor", "pair_viscosity", "normalise",
 ])
-Near = namedtuple("Near", ["ff_end", "ff_cl", "ff_f", "fw_end", "fw_cl", "fw_f"])
+Near = namedtuple("Near", ["ff_end", "ff_cl", "ff_f", "fw_end", "fw_cl", "fw_f", "ff_k"])
 Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "pxx", "pxy", "pyy"])
 
 

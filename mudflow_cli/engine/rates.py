@@ -1,4 +1,4 @@
-"""The two fused pair loops of one force evaluation, in vector form (simd.py) on the cluster
+"""The pair loops of one force evaluation, in vector form (simd.py) on the cluster
 layout (clusters.py): each fluid target i sums over its lists of neighbour clusters, LANES
 neighbours at a time, one accumulator lane per neighbour of a cluster, and reduces the lanes
 once at the end in a fixed order (simd.vsum). Threads never write to the same place and every
@@ -8,6 +8,8 @@ Pass 1, `density_strain_pass`: d rho/dt (eq. 3, eq. 9), the velocity gradient, t
 viscosity (eq. 2) and, for eq. 5, the deviatoric stress; packs the list entries with a lane inside
 the kernel support with their F_ij (groups.Near), over which every later pair loop of the step
 runs.
+Between them, `pair_viscosity_pass`: the chord pair viscosity (eqs. PV1-PV3) of each fluid
+pair, computed once for both its particles.
 Pass 2, `momentum_pass`: pressure + viscous (eq. 4 | 5 | 6) + artificial viscosity (eq. 8) +
 walls (Morris particles or Monaghan–Kajtar forces) + gravity.
 
@@ -43,8 +45,8 @@ FAR_WALL = 1e300           # "no wall line in front" in the nearest-wall search 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end, near_ff_cl,
-                        near_ff_f, near_fw_end, near_fw_cl, near_fw_f, drho, eta, txx, txy, tyy,
-                        support, eta_wall, d_wall, lxx_o, lxy_o, lyx_o, lyy_o, gdot_o):
+                        near_ff_f, near_fw_end, near_fw_cl, near_fw_f, near_ff_k, drho, eta, txx,
+                        txy, tyy, support, eta_wall, d_wall, lxx_o, lxy_o, lyx_o, lyy_o, gdot_o):
     """Pass 1 over the fluid targets of `lists` (groups.py), the neighbours read from the padded
     slots `fs` / `ws` (groups.Slots, WallSlots: positions, velocities, densities, masses,
     volumes), the target from (x, y, u, v, rho). Writes the fields of groups.Near (the entries
@@ -116,8 +118,12 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             if not vany(r2 < h2x4):
                 continue                    # the whole cluster in the Verlet skin
             r = vsqrt(r2)
-            f = kernel_f_lanes(r, ih, cf)
+            # F = 0 where r^2 >= 4 h^2, the packing's test (kernel_f_lanes alone can leave ~1e-80
+            # a few ulps beyond it): a pair is inside the support for both its particles or for
+            # neither, as pair_viscosity_pass needs
+            f = vselect(r2 < h2x4, kernel_f_lanes(r, ih, cf), vsplat(0.0))
             near_ff_cl[m] = ff_cl[k]
+            near_ff_k[m] = k
             vstore(near_ff_f, m * LANES, f)
             m += 1
             mj = vload(fs.mass, s0)
@@ -265,9 +271,64 @@ def particle_terms(n_fluid, model, rho, mass, fslot, vol, irho, prho2, vol_s, ir
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
+def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pair_eta):
+    """The chord pair viscosity (eqs. PV1-PV3: momentum.chord_rate_lanes,
+    rheology.chord_viscosity_lanes) of every fluid pair of `near` [Pa s], computed once per pair
+    for pass 2 (momentum_pass), between pass 1 (which wrote the slots' L and gdot) and pass 2.
+    Fluid target i (cluster ci = fslot[i] // LANES) takes its `near` entries whose cluster is
+    ci or comes after it, writes each into pair_eta at its list entry (near.ff_k, LANES values)
+    and, for a cluster after ci, each lane's value into the lane particle's entry for i as well
+    (rev: clusters.reverse_entries); the entries of clusters before ci are written by their
+    lanes' targets. Both entries of a pair hold the same bits, those each target would compute
+    itself: chord_rate_lanes is symmetric in (i, j) to the bit. Every element has one writer,
+    so any thread count gives the same bits. Lanes outside the support keep an older (finite)
+    value; pass 2 multiplies them by F = 0."""
+    ff_start = lists.ff_start
+    ff_end, ff_cl, ff_k = near.ff_end, near.ff_cl, near.ff_k
+    K = model.K
+    n_index = model.n_index
+    tau_c = model.tau_c
+    B = model.B
+    eta_cap = model.eta_cap
+    for t in prange(lists.n_fluid):
+        i = lists.targets[t]
+        xi = x[i]
+        yi = y[i]
+        ui = u[i]
+        vi = v[i]
+        si = fslot[i]
+        ci = si // LANES
+        gi = fs.gdot[si]
+        lxxi = fs.lxx[si]
+        lxyi = fs.lxy[si]
+        lyxi = fs.lyx[si]
+        lyyi = fs.lyy[si]
+        for k in range(ff_start[t], ff_end[t]):
+            cj = ff_cl[k]
+            if cj < ci:
+                continue                    # written by the lanes' own targets
+            s0 = cj * LANES
+            dx, dy, r2 = lane_offsets(xi, yi, fs.x, fs.y, s0, box)
+            vxij = ui - vload(fs.u, s0)
+            vyij = vi - vload(fs.v, s0)
+            gj = vload(fs.gdot, s0)
+            cij = chord_rate_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
+                                   vload(fs.lxy, s0), vload(fs.lyx, s0), vload(fs.lyy, s0),
+                                   vxij, vyij, dx, dy, r2)
+            e = chord_viscosity_lanes(cij, vabs(gj - gi), K, n_index, tau_c, B, eta_cap)
+            q = ff_k[k] * LANES
+            vstore(pair_eta, q, e)
+            if cj > ci:
+                for ln in range(LANES):
+                    other = rev[q + ln]         # the pair in the lane particle's entry
+                    if other >= 0:
+                        pair_eta[other] = vlane(e, ln)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, support, eta, txx,
-                  txy, tyy, eta_wall, d_wall, fslot, near, viscous, ff_coef, fw_coef, qxx, qxy,
-                  qyy, pxx, pxy, pyy, ax, ay):
+                  txy, tyy, eta_wall, d_wall, fslot, near, pair_eta, viscous, ff_coef, fw_coef,
+                  qxx, qxy, qyy, pxx, pxy, pyy, ax, ay):
     """Pass 2 over the entries of `near` (groups.Near, written by pass 1) of each fluid target of
     `lists`: total acceleration (ax, ay) of each fluid particle, the neighbours read from the
     padded slots `fs` (x, y, u, v, mass, irho, prho2, eta, tau) and `ws` (x, y, mass, wall lines,
@@ -282,12 +343,11 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     pairs of eq. WS4 (viscosity eta_wall, distance d_wall of pass 1; tangential velocity only),
     for every momentum form; pressure, eq. 8 and the impedance stay as they are. With
     model.pair_viscosity = PAIR_CHORD (eqs. 4, 6) a fluid pair's viscosity is its own (eqs.
-    PV1-PV3: momentum.chord_rate_lanes, rheology.chord_viscosity_lanes, from the slots' L and
-    gdot; the target's are read at its slot fslot[i]), and with model.normalise every viscous
-    pair term is divided by the mean kernel moment of its two particles (eq. PV4, the slots'
-    supp; a wall pair by the fluid particle's own)."""
+    PV1-PV3), read from pair_eta at the entry's list entry near.ff_k (pair_viscosity_pass), and
+    with model.normalise every viscous pair term is divided by the mean kernel moment of its two
+    particles (eq. PV4, the slots' supp; a wall pair by the fluid particle's own)."""
     ff_start, fw_start = lists.ff_start, lists.fw_start
-    ff_end, ff_cl, ff_f, fw_end, fw_cl, fw_f = near
+    ff_end, ff_cl, ff_f, fw_end, fw_cl, fw_f, ff_k = near
     h = model.h
     c = model.c
     rho0 = model.rho0
@@ -304,11 +364,6 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     closure = morris_walls and model.wall_shear != WALL_SHEAR_PARTICLES
     chord = model.pair_viscosity == PAIR_CHORD and momentum != STRESS
     normalise = model.normalise
-    K = model.K
-    n_index = model.n_index
-    tau_c = model.tau_c
-    B = model.B
-    eta_cap = model.eta_cap
     artificial = alpha > 0.0 or beta > 0.0
     ih = 1.0 / h
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
@@ -330,13 +385,7 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
         ai = iri * iri
         surface = support[i] < SURFACE_SUPPORT
         zi = c / iri                    # acoustic impedance rho_i c of the fluid particle
-        si = fslot[i]
-        gi = fs.gdot[si]                # chord pair viscosity and normalisation: i's own
-        lxxi = fs.lxx[si]
-        lxyi = fs.lxy[si]
-        lyxi = fs.lyx[si]
-        lyyi = fs.lyy[si]
-        supi = fs.supp[si]
+        supi = fs.supp[fslot[i]]        # the normalisation (eq. PV4): i's own
         accx = vsplat(0.0)
         accy = vsplat(0.0)
         dxx = vsplat(0.0)               # implicit: diagonal block of -A
@@ -358,12 +407,7 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
             if normalise:                   # eq. PV4
                 mv = mj * moment_factor_lanes(supi, vload(fs.supp, s0))
             if chord:                       # eqs. PV1-PV3: the pair's own viscosity
-                gj = vload(fs.gdot, s0)
-                cij = chord_rate_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
-                                       vload(fs.lxy, s0), vload(fs.lyx, s0), vload(fs.lyy, s0),
-                                       vxij, vyij, dx, dy, r2)
-                eta_a = chord_viscosity_lanes(cij, vabs(gj - gi), K, n_index, tau_c, B,
-                                              eta_cap)
+                eta_a = vload(pair_eta, ff_k[k] * LANES)
                 eta_b = eta_a
             else:                           # as printed: the harmonic mean of eta_i, eta_j
                 eta_a = vsplat(etai)

@@ -322,16 +322,26 @@ class Engine:
     def _allocate_packed_pairs(self) -> None:
         """Room for what each force evaluation writes, sized by the lists: the padded slots of
         the fluid and the walls (groups.Slots, WallSlots), the entries with a lane inside the
-        kernel support (groups.Near, pass 1) and, implicit, the operator's pair coefficients per
-        `near` entry and lane (groups.Operator, pass 2). All are rewritten by every force
-        evaluation before use, so they are not part of state(). They are views of buffers kept
-        from one rebuild to the next (`_buffer`), which grow but are not allocated again."""
+        kernel support (groups.Near, pass 1), with the chord pair viscosity the pair viscosity
+        per list entry and lane and where each pair sits in the other particle's list
+        (self._chord: rates.pair_viscosity_pass, clusters.reverse_entries) and, implicit, the
+        operator's pair coefficients per `near` entry and lane (groups.Operator, pass 2). All
+        are rewritten by every force evaluation (the map by every rebuild) before use, so they
+        are not part of state(). They are views of buffers kept from one rebuild to the next
+        (`_buffer`), which grow but are not allocated again; the map is a new array."""
         lanes = clusters.LANES
         nff, nfw, nft = self.ff_cl.size, self.fw_cl.size, self.n_fluid_targets
         buf = self._buffer
         self._near = (buf("ff_end", nft, np.int64), buf("ff_cl", nff, np.int64),
                       buf("ff_f", nff * lanes), buf("fw_end", nft, np.int64),
-                      buf("fw_cl", nfw, np.int64), buf("fw_f", nfw * lanes))
+                      buf("fw_cl", nfw, np.int64), buf("fw_f", nfw * lanes),
+                      buf("ff_k", nff, np.int64))
+        if self.chord_pairs:
+            self._chord = (clusters.reverse_entries(nft, self.targets, self.fslot, self.fsrc,
+                                                    self.ff_start, self.ff_cl),
+                           buf("pair_eta", nff * lanes))
+        else:
+            self._chord = (np.zeros(0, np.int64), np.zeros(0))
         implicit = self.implicit
         adami = implicit and self.wall_mode == boundary.WALL_ADAMI
         self._pair_op = (buf("ff_coef", nff * lanes if implicit else 0),
@@ -441,10 +451,14 @@ class Engine:
         if self.momentum == momentum.STRESS:
             self._to_slots(txx=self.txx, txy=self.txy, tyy=self.tyy)
         t2 = time.perf_counter()
+        rev, pair_eta = self._chord
+        if self.chord_pairs:                # timed with pass 2 ("momentum"): its viscosities
+            rates.pair_viscosity_pass(lists, self.box, self.model, self.slots, x, y, u, v,
+                                      self.fslot, self.near, rev, pair_eta)
         rates.momentum_pass(lists, self.box, self.model, self.slots, self.wall_slots, x, y, u, v,
                             self.mass, self.irho, self.prho2, self.support, self.eta, self.txx,
                             self.txy, self.tyy, eta_wall, d_wall, self.fslot, self.near,
-                            not self.implicit, *self._pair_op,
+                            pair_eta, not self.implicit, *self._pair_op,
                             self.qxx, self.qxy, self.qyy, self.pxx, self.pxy, self.pyy, self.ax,
                             self.ay)
         t3 = time.perf_counter()
