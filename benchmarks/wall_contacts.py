@@ -25,7 +25,8 @@ FILM = 0.8               # support below this: a particle of a layer one or two 
 
 
 def contacts(momentum: str, dp: float, end: float):
-    """Records (t, behind the tip [m], y / dp, support, speed [m/s]) of every contact."""
+    """Records (t, behind the tip [m], y / dp, support, speed [m/s], particle, x [m]) of every
+    contact."""
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
     case = load_case(root / CASE, {"numerics.dp": dp, "numerics.momentum": momentum})
@@ -48,9 +49,10 @@ def contacts(momentum: str, dp: float, end: float):
             tip = e.x[:nf][live].max()
             speed = np.hypot(e.u[hit], e.v[hit])
             for i, d in zip(hit, speed):
-                rec.append((e.time, tip - e.x[i], e.y[i] / dp, e.support[i], d))
+                rec.append((e.time, tip - e.x[i], e.y[i] / dp, e.support[i], d, e.ids[i],
+                            e.x[i]))
     wall = time.perf_counter() - t0
-    return np.array(rec).reshape(-1, 5), steps, live_steps, wall, e.time
+    return np.array(rec).reshape(-1, 7), steps, live_steps, wall, e.time
 
 
 def main() -> None:
@@ -68,7 +70,7 @@ def main() -> None:
               f"{1e3 * n / max(live_steps, 1):.2f} per 1000 particle-steps")
         if n == 0:
             continue
-        t, behind, yd, supp, speed = r.T
+        t, behind, yd, supp, speed, pid, x = r.T
         front = behind < FRONT_ZONE
         film = ~front & (supp < FILM)
         bulk = ~front & ~film
@@ -82,8 +84,15 @@ def main() -> None:
         edges = np.arange(0.0, args.end + 0.25, 0.25)
         hist, _ = np.histogram(t, edges)
         print("  by time (0.25 s bins): " + " ".join(str(k) for k in hist))
-        uniq = len({(round(a, 9), round(b, 9)) for a, b in zip(t, behind)})
-        print(f"  distinct (t, place) records {uniq}; median support {np.median(supp):.3f}")
+        ids, per = np.unique(pid, return_counts=True)
+        print(f"  {ids.size} distinct particles, {np.median(per):.0f} contacts each (median; "
+              f"max {per.max()}); median support {np.median(supp):.3f}")
+        q = np.percentile(x, [10, 50, 90])
+        print(f"  x along the bed (gate at 0, reservoir x < 0): 10/50/90 % at "
+              f"{q[0]:.2f} / {q[1]:.2f} / {q[2]:.2f} m")
+        late = t > 1.5
+        print(f"  after 1.5 s: {100 * late.mean():.0f} % of the contacts, median speed "
+              f"{np.median(speed[late]):.3g} m/s")
 
 
 if __name__ == "__main__":
