@@ -10,6 +10,7 @@ by place (front zone, thin film, bulk bottom row) and by time.
 """
 import argparse
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -19,7 +20,7 @@ from mudflow_cli.engine import Engine
 from mudflow_cli.geometry import build_particles
 from mudflow_cli.simulation import engine_options
 
-CASE = "configs/laigle-coussot.toml"
+CASE = Path(__file__).resolve().parents[1] / "configs/laigle-coussot.toml"
 FRONT_ZONE = 0.05        # m behind the tip: "front"
 FILM = 0.8               # support below this: a particle of a layer one or two particles thick
 
@@ -27,9 +28,7 @@ FILM = 0.8               # support below this: a particle of a layer one or two 
 def contacts(momentum: str, dp: float, end: float):
     """Records (t, behind the tip [m], y / dp, support, speed [m/s], particle, x [m]) of every
     contact."""
-    from pathlib import Path
-    root = Path(__file__).resolve().parents[1]
-    case = load_case(root / CASE, {"numerics.dp": dp, "numerics.momentum": momentum})
+    case = load_case(CASE, {"numerics.dp": dp, "numerics.momentum": momentum})
     parts, flume = build_particles(case)
     e = Engine(parts, engine_options(case, flume))
     nf = e.nf

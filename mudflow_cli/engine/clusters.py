@@ -109,12 +109,13 @@ def build_layout(order, col, ncol, n_particles, x, y):
 
 
 @njit(cache=True, inline="always")
-def _first_reaching(by1, lo, hi, y):
-    """The first cluster in [lo, hi) whose box top by1 >= y (hi if none): a binary search, the
-    clusters of a column being in y order (by1 nondecreasing)."""
+def _first_at_least(a, lo, hi, value):
+    """The first k in [lo, hi) with a[k] >= value (hi if none), a[lo:hi] nondecreasing: a binary
+    search (the box tops by1 of a column's clusters, in y order; a list's clusters, in cluster
+    order)."""
     while lo < hi:
         mid = (lo + hi) // 2
-        if by1[mid] < y:
+        if a[mid] < value:
             lo = mid + 1
         else:
             hi = mid
@@ -143,7 +144,7 @@ def _scan(xi, yi, rc, col_start, bx0, bx1, by0, by1, x0, cw, ncol, per_x, per_y,
         c = cc % ncol if per_x else cc
         first = col_start[c]
         if not per_y:
-            first = _first_reaching(by1, first, col_start[c + 1], yi - rc)
+            first = _first_at_least(by1, first, col_start[c + 1], yi - rc)
         for cl in range(first, col_start[c + 1]):
             if not per_y and by0[cl] > yi + rc:
                 break
@@ -201,15 +202,8 @@ def _entry_of(ff_cl, lo, hi, sorted_list, cl):
     the list is in cluster order (every list but those that wrap around a periodic x), a scan
     otherwise."""
     if sorted_list:
-        a = lo
-        b = hi
-        while a < b:
-            mid = (a + b) // 2
-            if ff_cl[mid] < cl:
-                a = mid + 1
-            else:
-                b = mid
-        return a if a < hi and ff_cl[a] == cl else -1
+        q = _first_at_least(ff_cl, lo, hi, cl)
+        return q if q < hi and ff_cl[q] == cl else -1
     for q in range(lo, hi):
         if ff_cl[q] == cl:
             return q
