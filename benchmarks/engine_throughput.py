@@ -70,7 +70,7 @@ def main():
     ap.add_argument("--dp", type=float, default=0.0029)
     ap.add_argument("--start", type=float, default=0.5, help="s: start of the timed window")
     ap.add_argument("--end", type=float, default=1.0, help="s: end of the timed window")
-    ap.add_argument("--scheme", default="implicit", choices=["implicit", "explicit"])
+    ap.add_argument("--scheme", default="implicit", choices=["implicit", "trbdf2", "explicit"])
     ap.add_argument("--momentum", nargs="*", default=["morris", "cleary", "stress"])
     ap.add_argument("--threads", nargs="*", type=int, default=[1, 2])
     ap.add_argument("--repeat", type=int, default=3,

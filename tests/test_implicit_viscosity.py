@@ -88,10 +88,11 @@ def test_operator_equals_the_explicit_viscous_term_with_the_levers(momentum, lev
     assert np.max(np.abs(default.ax[:nf] - explicit.ax[:nf])) > 1e-3 * scale   # it does act
 
 
+@pytest.mark.parametrize("scheme", ["implicit", "trbdf2"])
 @pytest.mark.parametrize("momentum", ["stress", "cleary", "morris"])
-def test_implicit_step_conserves_momentum_to_round_off(momentum):
+def test_implicit_step_conserves_momentum_to_round_off(momentum, scheme):
     parts, opts = periodic_box(momentum)
-    opts = dataclasses.replace(opts, viscous_scheme="implicit")
+    opts = dataclasses.replace(opts, viscous_scheme=scheme)
     e = Engine(parts, opts)
     p0 = np.array([np.sum(e.mass * e.u), np.sum(e.mass * e.v)])
     scale = np.sum(e.mass * np.hypot(e.u, e.v))
@@ -126,6 +127,27 @@ def test_poiseuille_startup_at_five_times_the_explicit_limit(wall):
         _advance_fixed(engine, t, dt)
         y, u = engine.y[:engine.nf], engine.u[:engine.nf]
         assert rel_l2(u, poiseuille_series(y, t, L_P, NU_P, F_P)) <= 0.03
+
+
+def test_trbdf2_is_second_order_in_dt_where_backward_euler_is_first():
+    """Eq. I2 against eq. I1 on Morris's Poiseuille start-up (eq. 6, eq. 10 walls) at t =
+    0.045 s, each against the same SPH discretisation at a 20-80x smaller step (TR-BDF2 at a
+    quarter of the explicit limit): halving dt from 20x to 10x to 5x the explicit limit
+    divides backward Euler's error by about 2 and TR-BDF2's by about 4 (measured 1.89, 1.91
+    against 4.79, 4.23), and at 5x TR-BDF2's error is about 1/190 of backward Euler's."""
+    t_end = 0.045
+    profiles = {}
+    for scheme, factors in (("trbdf2", (20, 10, 5, 0.25)), ("implicit", (20, 10, 5))):
+        for k in factors:
+            engine = _poiseuille("morris", "extrapolated", scheme)
+            _advance_fixed(engine, t_end, k * engine.next_dt().dt_viscous)
+            profiles[scheme, k] = engine.input_order(engine.u)
+    reference = profiles["trbdf2", 0.25]
+    err = {key: rel_l2(u, reference) for key, u in profiles.items() if key[1] != 0.25}
+    for k_coarse, k_fine in ((20, 10), (10, 5)):
+        assert 1.6 <= err["implicit", k_coarse] / err["implicit", k_fine] <= 2.4
+        assert err["trbdf2", k_coarse] / err["trbdf2", k_fine] >= 3.3
+    assert err["trbdf2", 5] <= 0.02 * err["implicit", 5]
 
 
 @pytest.mark.parametrize("momentum", ["stress", "cleary"])
@@ -191,9 +213,10 @@ def test_one_and_two_threads_give_the_same_bits_implicit():
     for threads in (1, 2):
         numba.set_num_threads(threads)
         parts, opts = _sheared_channel(seed=7)
-        for momentum in ("morris", "stress"):
+        for momentum, scheme in (("morris", "implicit"), ("stress", "implicit"),
+                                 ("morris", "trbdf2")):
             e = Engine(parts, dataclasses.replace(opts, momentum=momentum,
-                                                  viscous_scheme="implicit"))
+                                                  viscous_scheme=scheme))
             for _ in range(30):
                 assert e.step(e.next_dt().dt), e.status_reason
             results.append((threads, e.x.copy(), e.u.copy(), e.rho.copy()))

@@ -185,9 +185,10 @@ class NumericsSection(TomlModel):
     monaghan_strength: float = Field(
         0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
-    viscous_scheme: Literal["explicit", "implicit"] = Field(
+    viscous_scheme: Literal["explicit", "implicit", "trbdf2"] = Field(
         "implicit", description="explicit: dt <= viscous_cfl rho h^2 / eta_max; implicit: "
-        "backward-Euler viscous step, dt set by the acoustic and force limits")
+        "backward-Euler viscous step, dt set by the acoustic and force limits; trbdf2: the "
+        "same step by TR-BDF2 (second order, L-stable, two solves)")
     viscous_tolerance: float = Field(
         1e-6, gt=0, lt=1, description="implicit: relative residual at which the viscous solve stops")
     density_update: Literal["predictor", "staggered"] = Field(

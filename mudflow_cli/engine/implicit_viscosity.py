@@ -28,6 +28,11 @@ rho_i^2 vs rho_i rho_j), nor is any form with "adami" walls (the wall velocity i
 average of other particles' w: <q, M A p> and <p, M A q> differed by 15 % in a slump box), and
 these use BiCGSTAB with the same kind of preconditioner (the eq. 6 diagonal). Both start from b + dt a_visc of the previous step. The nonlinearity of eta(gdot) is
 lagged (Picard, eta from v^n): the same eta the explicit scheme uses for the step.
+
+numerics.viscous_scheme = "trbdf2" replaces the backward-Euler kick (I1) by the two stages of
+TR-BDF2 with the same frozen A and a (ViscousSolver.solve_trbdf2, eq. I2): second order in dt
+for the linear viscous system and still L-stable, for two solves of I - d dt A (d = 0.293) and
+one more application of A per step.
 """
 
 import math
@@ -349,6 +354,17 @@ def combine(idx, a, ax, ay, b, bx, by, ox, oy):
         oy[i] = a * ay[i] + b * by[i]
 
 
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def stage_rhs(idx, u, v, ca, ax, ay, cs, sx, sy, bx, by):
+    """b = v + ca a + cs s: the right-hand side of a TR-BDF2 stage (eq. I2)."""
+    for t in prange(idx.size):
+        i = idx[t]
+        bx[i] = u[i] + ca * ax[i] + cs * sx[i]
+        by[i] = v[i] + ca * ay[i] + cs * sy[i]
+
+
+TRBDF2_D = 1.0 - math.sqrt(0.5)      # eq. I2: the diagonal of TR-BDF2 (gamma = 2 d = 2 - sqrt 2)
+
 CHUNK = 512          # particles per partial sum of the fused CG kernels (fixed: same bits
                      # on any thread count)
 
@@ -505,6 +521,9 @@ class ViscousSolver:
         self.r0x, self.r0y = z(n), z(n)
         self.apx, self.apy = z(n), z(n)
         self.awx, self.awy = z(n), z(n)     # A(w) of the current iterate
+        self.a0x, self.a0y = z(n), z(n)     # TR-BDF2: A v^n; A v^n + A w1; a stage's b
+        self.sumx, self.sumy = z(n), z(n)
+        self.bx, self.by = z(n), z(n)
         self.mixx, self.mixy, self.miyy = z(n), z(n), z(n)
         self.txx, self.txy, self.tyy = z(n), z(n), z(n)
         self.uw, self.vw = z(n), z(n)
@@ -571,11 +590,50 @@ class ViscousSolver:
         iterations (A w_k+1 = A w_k + alpha A p_k), so it costs no extra operator application;
         every A p is a sum of antisymmetric pair terms, so A(w) conserves momentum to round-off."""
         idx = e.targets[: e.n_fluid_targets]
+        combine(idx, 1.0, guess_x, guess_y, 0.0, guess_x, guess_y, self.wx, self.wy)
+        self.prepare(e, x, y, self.wx, self.wy)
+        ok, it, res = self._solve_prepared(e, idx, dt, x, y, bx, by)
+        combine(idx, 1.0, self.awx, self.awy, 0.0, self.awx, self.awy, e.avx, e.avy)
+        return ok, it, res
+
+    def solve_trbdf2(self, e, dt, x, y, u, v, ax, ay):
+        """The step's viscous kick by TR-BDF2 (eq. I2): the ESDIRK form of Bank et al. (1985),
+        L-stable and second order, with A frozen at (x, y) and the non-viscous acceleration
+        a = (ax, ay) held over the step, d = 1 - 1/sqrt(2), b = (1 - d)/2:
+
+            w1 - d dt A w1 = v + 2d dt a + d dt A v                 (trapezoid to 2d dt)
+            w2 - d dt A w2 = v + dt a + b dt (A v + A w1)           (BDF2 to dt)
+            a_visc = b (A v + A w1) + d A w2                        (v^(n+1) = v + dt (a + a_visc))
+
+        Leaves a_visc in (e.avx, e.avy); returns (converged, iterations of both solves, the
+        larger relative residual). a_visc is a sum of A's, so it conserves momentum."""
+        d = TRBDF2_D
+        b = 0.5 * (1.0 - d)
+        idx = e.targets[: e.n_fluid_targets]
+        wx, wy, awx, awy = self.wx, self.wy, self.awx, self.awy
+        combine(idx, 1.0, u, v, 0.0, u, v, wx, wy)
+        self.prepare(e, x, y, wx, wy)                          # awx = A v^n
+        a0x, a0y, sx, sy, bx, by = self.a0x, self.a0y, self.sumx, self.sumy, self.bx, self.by
+        combine(idx, 1.0, awx, awy, 0.0, awx, awy, a0x, a0y)
+        stage_rhs(idx, u, v, 2.0 * d * dt, ax, ay, d * dt, a0x, a0y, bx, by)
+        combine(idx, 1.0, bx, by, d * dt, a0x, a0y, wx, wy)   # guess: w1 ~ b1 + d dt A v^n
+        self.apply(e, wx, wy, awx, awy)
+        ok1, it1, res1 = self._solve_prepared(e, idx, d * dt, x, y, bx, by)
+        combine(idx, 1.0, a0x, a0y, 1.0, awx, awy, sx, sy)     # A v^n + A w1
+        stage_rhs(idx, u, v, dt, ax, ay, b * dt, sx, sy, bx, by)
+        combine(idx, 1.0, bx, by, d * dt, awx, awy, wx, wy)   # guess: w2 ~ b2 + d dt A w1
+        self.apply(e, wx, wy, awx, awy)
+        ok2, it2, res2 = self._solve_prepared(e, idx, d * dt, x, y, bx, by)
+        combine(idx, b, sx, sy, d, awx, awy, e.avx, e.avy)
+        return ok1 and ok2, it1 + it2, max(res1, res2)
+
+    def _solve_prepared(self, e, idx, dt, x, y, bx, by):
+        """w - dt A w = b by CG (BiCGSTAB for eq. 5 and "adami" walls) from the guess in
+        (self.wx, self.wy), its A(w) in (self.awx, self.awy), A prepared; both hold the solution
+        and its A(w) on return."""
         m = e.mass
         wx, wy = self.wx, self.wy
-        combine(idx, 1.0, guess_x, guess_y, 0.0, guess_x, guess_y, wx, wy)
-        self.prepare(e, x, y, wx, wy)
-        bnorm = math.sqrt(mdot(idx, m, bx, by, bx, by))      # serial: once per step
+        bnorm = math.sqrt(mdot(idx, m, bx, by, bx, by))      # serial: once per solve
         if bnorm == 0.0:
             ok, it, res = True, 0, 0.0
             combine(idx, 0.0, bx, by, 0.0, bx, by, self.awx, self.awy)
@@ -589,7 +647,6 @@ class ViscousSolver:
                                    self.rx, self.ry, self.zx, self.zy, self.px, self.py,
                                    self.apx, self.apy, self.qx, self.qy, self._fs.wx,
                                    self._fs.wy, self.tol, self.max_it, bnorm)
-        combine(idx, 1.0, self.awx, self.awy, 0.0, self.awx, self.awy, e.avx, e.avy)
         return ok, it, res
 
     def _bicgstab(self, e, idx, m, dt, bx, by, bnorm):

@@ -25,7 +25,7 @@ WALL_VELOCITY = {"extrapolated": boundary.WALL_EXTRAPOLATED, "zero": boundary.WA
 STATUS_TEXT = {integrate.NAN: "non-finite position, velocity or density",
                integrate.DENSITY: "density left the allowed band",
                integrate.LEAK: "a fluid particle went through a wall"}
-VISCOUS_SCHEMES = ("explicit", "implicit")
+VISCOUS_SCHEMES = ("explicit", "implicit", "trbdf2")
 WALL_IMPEDANCE = {"none": rates.IMPEDANCE_NONE, "acoustic": rates.IMPEDANCE_ACOUSTIC,
                   "limited": rates.IMPEDANCE_LIMITED}
 WALL_SHEAR = {"particles": boundary.WALL_SHEAR_PARTICLES, "linear": boundary.WALL_SHEAR_LINEAR,
@@ -84,7 +84,7 @@ class EngineOptions:
     outflow_x: float = math.inf             # fluid beyond this is removed
     leak_box: tuple[float, float, float] = (-math.inf, math.inf, -math.inf)  # xmin, xmax, ymin
     density_band: float = 0.25
-    viscous_scheme: str = "implicit"        # "explicit" | "implicit" (implicit_viscosity.py)
+    viscous_scheme: str = "implicit"        # "explicit" | "implicit" | "trbdf2" (implicit_viscosity)
     viscous_tolerance: float = 1e-6         # relative residual of the implicit solve
     viscous_max_iterations: int = 200
     wall_impedance: str = "limited"         # "none" | "acoustic" | "limited" (boundary.py)
@@ -165,7 +165,8 @@ class Engine:
         self.qyy = np.zeros(n)
         if o.viscous_scheme not in VISCOUS_SCHEMES:
             raise ValueError(f"viscous_scheme must be one of {VISCOUS_SCHEMES}")
-        self.implicit = o.viscous_scheme == "implicit"
+        self.implicit = o.viscous_scheme in ("implicit", "trbdf2")
+        self.trbdf2 = o.viscous_scheme == "trbdf2"
         if o.density_update not in ("predictor", "staggered"):
             raise ValueError("density_update must be 'predictor' or 'staggered'")
         self.staggered = o.density_update == "staggered"
@@ -534,13 +535,18 @@ class Engine:
         return True
 
     def _implicit_kick(self, dt: float) -> bool:
-        """Solve eq. I1 of implicit_viscosity.py; a = a_nv + A(w) in (ax, ay)."""
+        """Solve eq. I1 of implicit_viscosity.py (eq. I2 with "trbdf2"); a = a_nv + a_visc in
+        (ax, ay), a_visc = A(w) (I1) or the stages' combination (I2)."""
         t0 = time.perf_counter()
         solver = self.viscous_solver
-        integrate.implicit_rhs(self.nf, self.kind, self.u, self.v, self.ax, self.ay, self.avx,
-                               self.avy, dt, self.bx, self.by, self.gxs, self.gys)
-        ok, iterations, residual = solver.solve(self, dt, self.xs, self.ys, self.bx, self.by,
-                                                self.gxs, self.gys)
+        if self.trbdf2:
+            ok, iterations, residual = solver.solve_trbdf2(self, dt, self.xs, self.ys, self.u,
+                                                           self.v, self.ax, self.ay)
+        else:
+            integrate.implicit_rhs(self.nf, self.kind, self.u, self.v, self.ax, self.ay,
+                                   self.avx, self.avy, dt, self.bx, self.by, self.gxs, self.gys)
+            ok, iterations, residual = solver.solve(self, dt, self.xs, self.ys, self.bx, self.by,
+                                                    self.gxs, self.gys)
         self.viscous_iterations += iterations
         self.viscous_iterations_max = max(self.viscous_iterations_max, iterations)
         integrate.add_viscous(self.nf, self.kind, self.avx, self.avy, self.ax, self.ay)
