@@ -101,8 +101,9 @@ def case_summary(case: CaseConfig) -> str:
                   f"the explicit viscous limit {dt_viscous:.2e} s does not apply.")
         if dt_acoustic > dt_viscous:
             scheme += (f" The step is {dt_acoustic / dt_viscous:.1f}x that limit at rest (on the "
-                       "Laigle-Coussot flume at 4-8x the arrival times are within 0.6 % of the "
-                       "explicit scheme's; docs/equations.md, implicit time-step error).")
+                       "Laigle-Coussot flume at 4-8x the arrival times are converged in dt, within "
+                       "0.6 % of the explicit scheme's, whose own time error is about that size; "
+                       "docs/equations.md, implicit time-step error).")
     else:
         scheme = (f"Explicit viscous step: time-step limits at rest acoustic {dt_acoustic:.2e} s, "
                   f"viscous {dt_viscous:.2e} s.")
