@@ -354,15 +354,6 @@ def combine(idx, a, ax, ay, b, bx, by, ox, oy):
         oy[i] = a * ay[i] + b * by[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
-def stage_rhs(idx, u, v, ca, ax, ay, cs, sx, sy, bx, by):
-    """b = v + ca a + cs s: the right-hand side of a TR-BDF2 stage (eq. I2)."""
-    for t in prange(idx.size):
-        i = idx[t]
-        bx[i] = u[i] + ca * ax[i] + cs * sx[i]
-        by[i] = v[i] + ca * ay[i] + cs * sy[i]
-
-
 TRBDF2_D = 1.0 - math.sqrt(0.5)      # eq. I2: the diagonal of TR-BDF2 (gamma = 2 d = 2 - sqrt 2)
 
 CHUNK = 512          # particles per partial sum of the fused CG kernels (fixed: same bits
@@ -611,16 +602,17 @@ class ViscousSolver:
         b = 0.5 * (1.0 - d)
         idx = e.targets[: e.n_fluid_targets]
         wx, wy, awx, awy = self.wx, self.wy, self.awx, self.awy
-        combine(idx, 1.0, u, v, 0.0, u, v, wx, wy)
-        self.prepare(e, x, y, wx, wy)                          # awx = A v^n
+        self.prepare(e, x, y, u, v)                            # awx = A v^n
         a0x, a0y, sx, sy, bx, by = self.a0x, self.a0y, self.sumx, self.sumy, self.bx, self.by
         combine(idx, 1.0, awx, awy, 0.0, awx, awy, a0x, a0y)
-        stage_rhs(idx, u, v, 2.0 * d * dt, ax, ay, d * dt, a0x, a0y, bx, by)
+        combine(idx, 1.0, u, v, 2.0 * d * dt, ax, ay, bx, by)  # b1 = v + 2d dt a + d dt A v^n
+        axpy2(idx, d * dt, a0x, a0y, bx, by)
         combine(idx, 1.0, bx, by, d * dt, a0x, a0y, wx, wy)   # guess: w1 ~ b1 + d dt A v^n
         self.apply(e, wx, wy, awx, awy)
         ok1, it1, res1 = self._solve_prepared(e, idx, d * dt, x, y, bx, by)
         combine(idx, 1.0, a0x, a0y, 1.0, awx, awy, sx, sy)     # A v^n + A w1
-        stage_rhs(idx, u, v, dt, ax, ay, b * dt, sx, sy, bx, by)
+        combine(idx, 1.0, u, v, dt, ax, ay, bx, by)            # b2 = v + dt a + b dt (A v^n + A w1)
+        axpy2(idx, b * dt, sx, sy, bx, by)
         combine(idx, 1.0, bx, by, d * dt, awx, awy, wx, wy)   # guess: w2 ~ b2 + d dt A w1
         self.apply(e, wx, wy, awx, awy)
         ok2, it2, res2 = self._solve_prepared(e, idx, d * dt, x, y, bx, by)
