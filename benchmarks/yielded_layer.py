@@ -29,9 +29,12 @@ hydrostatic part discounted), staggered density, limited wall impedance, wall co
 and the implicit viscous step (the default) or the explicit one. Engine threads = 1.
 
 The plug speed is the mean u of the top row, sampled every 0.01 s and averaged over the second
-half of the run (`--time`, default 1 s: the transient from the exact start is over by ~0.4 s);
-"spread" is the standard deviation of the samples in that window (the rows slide past each other
-and the kernel sums pulse with it).
+half of the run (`--time`, default 6 s); "spread" is the standard deviation of the samples in that
+window (the rows slide past each other and the kernel sums pulse with it). The plug keeps slowing
+for about 2 s at delta/dp = 4 (1.5 s at 2): rows near the yield surface slide past each other by
+one dp in seconds, and the kernel sums change with their offsets, so a window that starts earlier
+reads a transient (a 1-s run read -1.4 % at delta/dp = 4 where the steady state is -3.8 %:
+benchmarks/README.md, "The yielded layer at steady state").
 
 The bed-row diagnosis (`--rows`, per delta/dp) gives, for each fluid row of the yielded layer and
 the one above it, time-averaged over the same window: the height y/delta, SPH u / exact u, the
@@ -257,6 +260,20 @@ def print_rows(r) -> None:
               flush=True)
 
 
+def print_series(r, width: float) -> None:
+    """The plug speed / U_reg - 1 averaged over each `width` s of the run (how long the plug takes
+    to reach its steady speed)."""
+    times, speeds = r["times"], r["speeds"]
+    cells = []
+    for start in np.arange(0.0, times[-1] - 1e-9, width):
+        sel = (times > start + 1e-12) & (times <= start + width + 1e-12)
+        if sel.any():
+            error = 100 * (speeds[sel].mean() / r["regularised"] - 1)
+            cells.append(f"{start + width:g} s: {error:+.1f} %")
+    print(f"series, {r['scheme']}, delta/dp = {r['per_delta']}, plug / U_reg - 1 per {width:g} s: "
+          + ", ".join(cells) + "\n")
+
+
 def summary_points(results, t_end: float):
     """(scheme, run time s, delta/dp, plug / U_p - 1 in %, spread in % of U_p) per run."""
     return [(r["scheme"], t_end, r["per_delta"], 100 * (r["plug"] / r["ideal"] - 1),
@@ -316,11 +333,14 @@ def main() -> None:
                     help="delta/dp values")
     ap.add_argument("--schemes", nargs="*", default=["implicit", "explicit"],
                     choices=["implicit", "explicit"])
-    ap.add_argument("--time", type=float, default=1.0, help="simulated s per run")
+    ap.add_argument("--time", type=float, default=6.0,
+                    help="simulated s per run (averaged over its second half)")
     ap.add_argument("--rows", type=int, nargs="*", default=[2, 4],
                     help="delta/dp values whose bed rows are printed")
     ap.add_argument("--row-count", type=int, default=0,
                     help="rows to print (default: the yielded layer and one more)")
+    ap.add_argument("--series", type=float, default=0.0, metavar="DT",
+                    help="also print the plug speed error averaged over each DT s of each run")
     ap.add_argument("--plot", type=Path, default=None, help="write the error curve as PNG")
     ap.add_argument("--on-exact", action="store_true",
                     help="no runs: each wall rule's bed stress error on the exact profile")
@@ -363,6 +383,8 @@ def main() -> None:
             if k in args.rows:
                 print_rows(results[-1])
                 print()
+            if args.series:
+                print_series(results[-1], args.series)
     r0 = results[0]
     print(f"\nclosed form U_p = {r0['ideal'] * 1e3:.4f} mm/s, exact regularised "
           f"{r0['regularised'] * 1e3:.4f} mm/s ({100 * (r0['regularised'] / r0['ideal'] - 1):+.2f} "

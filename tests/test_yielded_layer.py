@@ -25,7 +25,11 @@ RHO, TAU, K, N, B = 1410.0, 19.0, 3.5, 1.0 / 3.0, 10.0
 CAP = B * TAU
 THETA = math.atan(0.21)
 DELTA = 0.5 * TAU / (RHO * 9.81 * math.sin(THETA))
-RUN_TIME = {2: 0.4, 4: 0.5}          # s: the transient from the exact start is over by half of it
+# s: sampled over the second half. The plug keeps slowing for ~2 s at delta/dp = 4 (the rows of
+# the yielded layer slide past each other by one dp in 0.1-10 s, and the kernel sums change with
+# their offsets), so the window must start after that: a 0.5-s run read -0.3 % at delta/dp = 4
+# where the steady state is -3.8 % (benchmarks/README.md, "The yielded layer at steady state").
+RUN_TIME = {2: 3.0, 4: 4.0}
 
 
 def plug_speeds(per_delta):
@@ -69,15 +73,27 @@ def test_closed_forms_of_the_yielded_layer():
         assert (reg / ideal - 1) * b == pytest.approx(0.404, rel=0.01)
 
 
+def test_yielded_layer_plug_speed_at_steady_state(layers):
+    """The steady plug speed against the exact regularised one (what a consistent discretisation
+    of eq. 2 with B = 10 s converges to; it lies 4.04 % above the closed form). With the defaults
+    of 0.3.0 (the wall closure, the chord pair viscosity, eq. PV4) the layer flows at -4.7 % at
+    delta/dp = 2 and -3.8 % at 4 (benchmark, 3-6 s window; this window: about -4.6 and -3.5 %),
+    the error shrinking about as dp from delta/dp = 3 on; with the paper's reading it locks
+    (-81 % and -43 %: benchmarks/README.md, "yielded_layer.py"). Bound: 6 %, and smaller at 4."""
+    speed2, _, reg2 = layers[2]
+    speed4, _, reg4 = layers[4]
+    assert abs(speed2 / reg2 - 1) <= 0.06
+    assert abs(speed4 / reg4 - 1) <= 0.06
+    assert abs(speed4 / reg4 - 1) < abs(speed2 / reg2 - 1)      # the error shrinks with dp
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21's target is not met at steady state: -4.7 % at "
+                   "delta/dp = 2, -3.8 % at 4 (benchmarks/README.md)")
 def test_yielded_layer_plug_speed_target(layers):
-    """Issue 21's target: within 3 % at delta/dp = 2 and 1 % at delta/dp = 4, against the exact
-    regularised plug speed (what a consistent discretisation of eq. 2 with B = 10 s converges
-    to; it lies 4.04 % above the closed form, so against the closed form 1 % needs a larger B).
-    Met by the defaults of 0.3.0 (the wall closure, the chord pair viscosity, eq. PV4). Measured
-    (2026-12-18, this set-up): -2.5 % at 2, -0.3 % at 4; with the paper's reading -81 % and
-    -43 % (the bed rows lock: benchmarks/README.md, "yielded_layer.py")."""
+    """Issue 21's target: within 3 % at delta/dp = 2 and 1 % at delta/dp = 4 of the exact
+    regularised plug speed, at steady state. Not met (test above); strict, so that meeting it
+    shows."""
     speed2, _, reg2 = layers[2]
     speed4, _, reg4 = layers[4]
     assert abs(speed2 / reg2 - 1) <= 0.03
     assert abs(speed4 / reg4 - 1) <= 0.01
-    assert abs(speed4 / reg4 - 1) < abs(speed2 / reg2 - 1)      # the error shrinks with dp
