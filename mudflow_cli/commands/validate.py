@@ -171,8 +171,9 @@ def cap_line(case: CaseConfig) -> str:
 # Sim 10's plug is 5-13 mm at G2 and G3, about 1-2 h_stop (6.7 mm). The upper end of 2-3 is used.
 MIN_PARTICLES_PER_H_STOP = 3.0
 # ... and with the wall closure and the chord pair viscosity (the defaults of eqs. 4 and 6 since
-# 0.3.0): the yielded layer's plug is within 3.6 % of the regularised film at delta/dp = 2 and
-# overshoots by 31 % at 1 (benchmarks/README.md, "After"); Sim 10's G3 is converged from
+# 0.3.0): the yielded layer's steady plug is 4.7 % slow against the regularised film at
+# delta/dp = 2 and 34 % fast at 1 (benchmarks/README.md, "The yielded layer at steady state");
+# Sim 10's G3 is converged from
 # dp = 2.9 mm, 2.3 particles per h_stop ("Sim 10 with the yielded-layer options").
 MIN_PARTICLES_PER_H_STOP_OPTIONS = 2.0
 
@@ -192,7 +193,7 @@ def resolution_line(case: CaseConfig) -> str:
             f"{per:.2g} particles (dp = {1e3 * n.dp:g} mm).")
     if per < least:
         why = ("with the wall closure and chord pairs a yielded layer one particle thick moves "
-               "31 % too fast (docs/laigle-coussot.md, \"Resolution convergence of Sim 10 with "
+               "34 % too fast (docs/laigle-coussot.md, \"Resolution convergence of Sim 10 with "
                "the defaults of 0.3.0\")" if options else "a yielded layer of that thickness "
                "is known to lock, thinner than 2-3 dp (docs/laigle-coussot.md, \"Resolution "
                "convergence\")")
