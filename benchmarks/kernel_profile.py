@@ -6,7 +6,7 @@ viscous iterations per step.
     python benchmarks/kernel_profile.py --dp 0.004 --set numerics.momentum=cleary
 
 The flow is advanced to --start first (the mud flowing, the front past G1), then every kernel
-the engine calls is timed over --start..--end on one thread. Each kernel is wrapped by a Python
+the engine calls is timed over --start..--end on one thread (`--threads N`: on N). Each kernel is wrapped by a Python
 timer, which adds about a microsecond per call: the shares are right, the sum is a little
 above an unwrapped run's (benchmarks/engine_throughput.py gives that).
 """
@@ -61,8 +61,10 @@ def main():
     ap.add_argument("--start", type=float, default=0.5)
     ap.add_argument("--end", type=float, default=0.6)
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE case override")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="Numba threads (default 1; 2 shows which kernels do not scale)")
     args = ap.parse_args()
-    numba.set_num_threads(1)
+    numba.set_num_threads(args.threads)
     case = load_case(args.case, [f"numerics.dp={args.dp}"] + args.set)
     engine, _ = flowing_state(case, args.start)
     seconds, calls = collections.Counter(), collections.Counter()
@@ -78,7 +80,8 @@ def main():
     steps = engine.steps - steps0
     nft = engine.n_fluid_targets
     walls = engine.targets.size - nft
-    print(f"{case.case.name}, dp = {args.dp} m, t = {args.start}-{args.end} s: {nft} fluid and "
+    print(f"{case.case.name}, dp = {args.dp} m, t = {args.start}-{args.end} s, {args.threads} "
+          f"thread(s): {nft} fluid and "
           f"{walls} wall targets, {steps} steps, {1e3 * wall / steps:.2f} ms/step, "
           f"{live_steps / wall / 1e6:.3f} M fluid-particle-steps/s; list rebuilt every "
           f"{steps / max(1, engine.rebuilds - rb0):.1f} steps, "
