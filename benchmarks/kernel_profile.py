@@ -6,9 +6,9 @@ viscous iterations per step.
     python benchmarks/kernel_profile.py --dp 0.004 --set numerics.momentum=cleary
 
 The flow is advanced to --start first (the mud flowing, the front past G1), then every kernel
-the engine calls is timed over --start..--end on one thread (`--threads N`: on N). Each kernel is wrapped by a Python
-timer, which adds about a microsecond per call: the shares are right, the sum is a little
-above an unwrapped run's (benchmarks/engine_throughput.py gives that).
+the engine calls is timed over --start..--end on one thread (`--threads N`: on N). Each kernel
+is wrapped by a Python timer, which adds about a microsecond per call: the shares are right, the
+sum is a little above an unwrapped run's (benchmarks/engine_throughput.py gives that).
 """
 
 from __future__ import annotations

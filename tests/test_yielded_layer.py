@@ -25,10 +25,9 @@ RHO, TAU, K, N, B = 1410.0, 19.0, 3.5, 1.0 / 3.0, 10.0
 CAP = B * TAU
 THETA = math.atan(0.21)
 DELTA = 0.5 * TAU / (RHO * 9.81 * math.sin(THETA))
-# s: sampled over the second half. The plug keeps slowing for ~2 s at delta/dp = 4 (the rows of
-# the yielded layer slide past each other by one dp in 0.1-10 s, and the kernel sums change with
-# their offsets), so the window must start after that: a 0.5-s run read -0.3 % at delta/dp = 4
-# where the steady state is -3.8 % (benchmarks/README.md, "The yielded layer at steady state").
+# s: sampled over the second half. The plug keeps slowing for ~2 s at delta/dp = 4 (1.5 s at 2),
+# so the window must start after that: a 0.5-s run read -0.3 % at delta/dp = 4 where the steady
+# state is -3.8 % (benchmarks/README.md, "The yielded layer at steady state").
 RUN_TIME = {2: 3.0, 4: 4.0}
 
 
