@@ -31,10 +31,10 @@ and the implicit viscous step (the default) or the explicit one. Engine threads 
 The plug speed is the mean u of the top row, sampled every 0.01 s and averaged over the second
 half of the run (`--time`, default 6 s); "spread" is the standard deviation of the samples in that
 window (the rows slide past each other and the kernel sums pulse with it). The plug keeps slowing
-for about 2 s at delta/dp = 4 (1.5 s at 2), so a window that starts earlier reads a transient
-(probably the rows near the yield surface, which slide past each other by one dp in about 2 s,
-the kernel sums changing with their offsets; not verified) (a 1-s run read -1.4 % at delta/dp = 4 where the steady state is -3.8 %:
-benchmarks/README.md, "The yielded layer at steady state").
+for about 2 s at delta/dp = 4 (1.5 s at 2), so a window that starts earlier reads a transient:
+a 1-s run read -1.4 % at delta/dp = 4 where the steady state is -3.8 % (benchmarks/README.md,
+"The yielded layer at steady state"). Probably the rows near the yield surface, which slide past
+each other by one dp in about 2 s, the kernel sums changing with their offsets (not verified).
 
 The bed-row diagnosis (`--rows`, per delta/dp) gives, for each fluid row of the yielded layer and
 the one above it, time-averaged over the same window: the height y/delta, SPH u / exact u, the
