@@ -4,7 +4,7 @@ steady state. No runs: it plots the numbers in the table below, copied from benc
 ("yielded_layer.py" and "The yielded layer at steady state").
 
 Error = plug / U_reg - 1 [%], U_reg the plug speed of the exact regularised film (B = 10 s),
-implicit viscous step, 1 s per run, 1 thread:
+implicit viscous step, 1 thread (run times below):
 
 - before (the defaults: wall particles of eq. 10, harmonic pair viscosity), the 1-s rows of the
   "before" table, from
