@@ -86,6 +86,32 @@ def test_chord_viscosity_clips_the_variation_at_twice_the_chord():
     assert got[0] == 190.0
 
 
+@pytest.mark.parametrize("n", [0.2, 1.0 / 3.0, 0.5, 1.5, 2.5])
+def test_chord_viscosity_power_law_part_is_within_a_few_ulp(n):
+    """c^n is e^(n log c) in doubles: eta = K c^n / c within (4 + 2 |n log c|) ulp of the
+    80-bit long-double value, for shear rates 1e-6 ... 1e4 1/s (no yield stress, no cap)."""
+    c = np.geomspace(1e-6, 1e4, 4000)
+    got = chord_viscosity(c, 0.0, (2.0, n, 0.0, 10.0, math.inf))
+    cl = c.astype(np.longdouble)
+    want = np.longdouble(2.0) * cl ** np.longdouble(n) / cl
+    err = np.abs((got.astype(np.longdouble) - want) / want).astype(float)
+    assert np.all(err <= (4.0 + 2.0 * np.abs(n * np.log(c))) * 2.0 ** -53)
+
+
+def test_chord_viscosity_of_a_pair_does_not_depend_on_its_lane_mates():
+    """The lanes are computed independently, also where e^(-B c) is skipped (B c >= 37.5 in
+    every lane of a cluster): the same pair gives the same bits in any cluster, as the pair pass
+    (each pair once, for both particles) needs."""
+    rng = np.random.default_rng(7)
+    c = np.concatenate([rng.uniform(3.0, 5.0, 400), rng.uniform(0.0, 8.0, 400)])  # B c ~ 37.5
+    dlt = rng.uniform(0.0, 1.0, c.size) * c
+    perm = rng.permutation(c.size)
+    got = chord_viscosity(c, dlt)
+    assert np.array_equal(chord_viscosity(c[perm], dlt[perm]), got[perm])
+    # and beyond the threshold e^(-B c) adds nothing a double can hold: 1 - e^(-Bc) == 1.0
+    assert 1.0 - math.exp(-37.5) == 1.0
+
+
 @njit(error_model="numpy")
 def _chord_rate(gi, gj, li, lj, vij, rij, out):
     """chord_rate_lanes for pairs k (i scalar per pair, j in lane 0 of a cluster)."""

@@ -11,7 +11,8 @@ import pytest
 
 from mudflow_cli.config.case import validate_case
 from mudflow_cli.engine import Engine
-from mudflow_cli.engine.boundary import (WALL_SHEAR_LINEAR, WALL_SHEAR_QUADRATIC,
+from mudflow_cli.engine.boundary import (WALL_SHEAR_LAYER, WALL_SHEAR_LINEAR,
+                                         WALL_SHEAR_QUADRATIC, layer_wall_stress,
                                          wall_closure_viscosity)
 from mudflow_cli.engine.rheology import hb_viscosity
 from mudflow_cli.errors import UserError
@@ -25,14 +26,46 @@ def test_closure_viscosity_is_eq2_at_the_estimated_wall_shear_rate():
     the stress eta_w u/d it gives the pairs is tau(gdot_w) of eq. 2."""
     u, d = 0.012, 4e-4                                   # u/d = 30 1/s
     args = tuple(HB.values())
-    lin = wall_closure_viscosity(WALL_SHEAR_LINEAR, u, d, 123.0, *args)
+    lin = wall_closure_viscosity(WALL_SHEAR_LINEAR, u, d, 123.0, 0.0, *args)
     assert lin == hb_viscosity(30.0, *args)
     for dudn, r in ((30.0, 1.0), (10.0, 5.0 / 3.0), (0.0, 2.0), (-50.0, 2.0), (70.0, 0.0)):
-        quad = wall_closure_viscosity(WALL_SHEAR_QUADRATIC, u, d, dudn, *args)
+        quad = wall_closure_viscosity(WALL_SHEAR_QUADRATIC, u, d, dudn, 0.0, *args)
         assert quad * u / d == pytest.approx(r * 30.0 * hb_viscosity(r * 30.0, *args),
                                               rel=1e-14, abs=0.0)
     # a particle at rest over the wall: eta(0), the cap for n < 1
-    assert wall_closure_viscosity(WALL_SHEAR_QUADRATIC, 0.0, d, 5.0, *args) == 190.0
+    assert wall_closure_viscosity(WALL_SHEAR_QUADRATIC, 0.0, d, 5.0, 0.0, *args) == 190.0
+
+
+@pytest.mark.parametrize("n", [1.0 / 3.0, 0.5, 1.0, 1.6])
+def test_layer_closure_is_exact_for_a_uniform_herschel_bulkley_layer(n):
+    """WS2c: from the speed at d of a uniform layer on an incline, yielded over delta,
+    u(z) = n/(n+1) (G/K)^(1/n) (delta^((n+1)/n) - (delta - z)^((n+1)/n)) (the issue's U_p at
+    z = delta), it returns the layer's wall stress tau_c + G delta, whether d lies inside the
+    yielded layer or in the plug above it."""
+    K, tau_c, G = 3.5, 19.0, 1410.0 * 9.81 * 0.206
+    e = (n + 1.0) / n
+    for delta in (0.8e-3, 2e-3, 6e-3):
+        for d in (0.2e-3, 0.5e-3, 1.4e-3, 3e-3):
+            u = n / (n + 1.0) * (G / K) ** (1.0 / n) * (delta ** e - max(delta - d, 0.0) ** e)
+            assert layer_wall_stress(u, d, G, K, n, tau_c) == pytest.approx(
+                tau_c + G * delta, rel=1e-12, abs=0.0)
+
+
+def test_layer_closure_is_poiseuille_for_a_newtonian_fluid_and_linear_without_drive():
+    """n = 1, tau_c = 0: tau_w = K u/d + G d/2, the parabola's wall stress (WS2b's); G = 0 (a
+    level bed): the linear closure's tau_c + K (u/d)^n; with the cap: eta_w u/d = tau_w, and a
+    layer at rest gets the cap."""
+    assert layer_wall_stress(0.01, 1e-3, 5000.0, 2.0, 1.0, 0.0) == pytest.approx(22.5, rel=1e-13)
+    assert layer_wall_stress(0.01, 1e-3, -5000.0, 2.0, 1.0, 0.0) == pytest.approx(17.5, rel=1e-13)
+    assert layer_wall_stress(0.012, 4e-4, 0.0, 3.5, 1.0 / 3.0, 19.0) == pytest.approx(
+        19.0 + 3.5 * 30.0 ** (1.0 / 3.0), rel=1e-14)
+    args = tuple(HB.values())
+    G = 1410.0 * 9.81 * 0.206
+    eta = wall_closure_viscosity(WALL_SHEAR_LAYER, 0.012, 4e-4, 0.0, G, *args)
+    assert eta * 30.0 == pytest.approx(layer_wall_stress(0.012, 4e-4, G, 3.5, 1.0 / 3.0, 19.0),
+                                       rel=1e-14)
+    assert wall_closure_viscosity(WALL_SHEAR_LAYER, 1e-7, 4e-4, 0.0, G, *args) == 190.0
+    assert wall_closure_viscosity(WALL_SHEAR_LAYER, 0.0, 4e-4, 0.0, G, *args) == 190.0
 
 
 def _couette(wall_shear, **kw):

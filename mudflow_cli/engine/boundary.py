@@ -51,6 +51,7 @@ WALL_ADAMI = 3
 WALL_SHEAR_PARTICLES = 0     # the viscous pairs of the wall particles (eq. 10 velocities)
 WALL_SHEAR_LINEAR = 1        # wall shear-stress closure, gdot_w = u_t / d_f (eq. WS2a)
 WALL_SHEAR_QUADRATIC = 2     # wall shear-stress closure, gdot_w = 2 u_t / d_f - du_t/dn (WS2b)
+WALL_SHEAR_LAYER = 3         # wall shear-stress closure of a gravity-driven layer (WS2c)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -190,8 +191,70 @@ def monaghan_kajtar_lanes(k_over_beta, m_i, m_k, dx, dy, r2, ih):
 
 # -- wall shear-stress closure (numerics.wall_shear; docs/equations.md, eqs. WS1-WS4) -----------
 
+@njit(cache=True, fastmath=False)
+def _hb_rate(tau, K, n_index, tau_c):
+    """The ideal Herschel–Bulkley shear rate [1/s] under stress tau [Pa] (odd in tau, 0 where
+    |tau| <= tau_c): ((|tau| - tau_c) / K)^(1/n)."""
+    a = abs(tau) - tau_c
+    if a <= 0.0:
+        return 0.0
+    g = (a / K) ** (1.0 / n_index)
+    return g if tau > 0.0 else -g
+
+
+@njit(cache=True, fastmath=False)
+def _hb_rate_integral(tau, K, n_index, tau_c):
+    """Phi(tau) = int_0^tau of _hb_rate [Pa/s]: K n / (n + 1) ((|tau| - tau_c) / K)^((n+1)/n),
+    odd in tau."""
+    a = abs(tau) - tau_c
+    if a <= 0.0:
+        return 0.0
+    f = K * n_index / (n_index + 1.0) * (a / K) ** ((n_index + 1.0) / n_index)
+    return f if tau > 0.0 else -f
+
+
+@njit(cache=True, fastmath=False)
+def layer_wall_stress(ut, d_f, G, K, n_index, tau_c):
+    """tau_w [Pa] of eq. WS2c: the wall shear stress of a steady layer whose shear stress falls
+    linearly away from the wall, tau(z) = tau_w - G z (G [Pa/m] the driving force per volume
+    along the flow: rho g . t for a layer driven by gravity), with the fluid's ideal
+    Herschel–Bulkley rate, so that the speed at the particle's distance d_f is its own ut:
+
+        ut = int_0^d_f gdot(tau_w - G z) dz = (Phi(tau_w) - Phi(tau_w - G d_f)) / G.
+
+    The mean rate ut / d_f is gdot at some stress of [tau_w - G d_f, tau_w], so tau_w lies within
+    |G| d_f of tau_l = tau_c + K (ut / d_f)^n (the linear closure's stress, G = 0); Newton's
+    method kept inside that bracket (bisection where a step leaves it). Exact for a uniform
+    Herschel–Bulkley layer on an incline and for Newtonian Poiseuille flow (tau_w = K ut / d_f
+    + G d_f / 2, WS2b's parabola)."""
+    rate = ut / d_f
+    tau_l = tau_c + K * rate ** n_index
+    span = G * d_f
+    if not abs(span) > 1e-12 * tau_l:
+        return tau_l
+    lo = min(tau_l, tau_l + span)
+    hi = max(tau_l, tau_l + span)
+    t = 0.5 * (lo + hi)
+    for _ in range(60):
+        f = (_hb_rate_integral(t, K, n_index, tau_c)
+             - _hb_rate_integral(t - span, K, n_index, tau_c)) / span - rate
+        if f > 0.0:
+            hi = t
+        else:
+            lo = t
+        df = (_hb_rate(t, K, n_index, tau_c) - _hb_rate(t - span, K, n_index, tau_c)) / span
+        step = f / df if df > 0.0 else 0.0
+        nt = t - step
+        if not (lo < nt < hi):
+            nt = 0.5 * (lo + hi)
+        if abs(nt - t) <= 1e-14 * abs(t) or hi - lo <= 1e-14 * abs(t):
+            return nt
+        t = nt
+    return t
+
+
 @njit(cache=True, fastmath=False, inline="always")
-def wall_closure_viscosity(mode, ut, d_f, dudn, K, n_index, tau_c, B, eta_cap):
+def wall_closure_viscosity(mode, ut, d_f, dudn, G, K, n_index, tau_c, B, eta_cap):
     """eta_w [Pa s] of the wall closure (eq. WS3): the wall shear stress is
     tau_w = eta(gdot_w) gdot_w (eq. 2, capped) at the wall shear rate gdot_w estimated from the
     fluid particle's tangential speed ut >= 0 [m/s] at distance d_f > 0 [m] from the wall line
@@ -200,12 +263,18 @@ def wall_closure_viscosity(mode, ut, d_f, dudn, K, n_index, tau_c, B, eta_cap):
         linear (WS2a):    gdot_w = ut / d_f                    (exact for Couette flow);
         quadratic (WS2b): gdot_w = r ut / d_f, r = 2 - dudn d_f / ut clipped to [0, 2]
                           (the parabola through u(0) = 0 with u(d_f) = ut, u'(d_f) = dudn:
-                          exact for Couette and Newtonian Poiseuille flow).
+                          exact for Couette and Newtonian Poiseuille flow);
+        layer (WS2c):     tau_w = layer_wall_stress(ut, d_f, G), G = rho g . t [Pa/m], and
+                          eta_w = tau_w d_f / ut capped at eta_cap (a plug sliding slower than
+                          d_f / B creeps as the regularised law does).
     The closure pairs drag with the linear extrapolation ut / d_f of eq. 10 (morris1997,
     uncapped), so they carry tau_w when their viscosity is eta_w = tau_w d_f / ut
     = r eta(r ut / d_f); at ut = 0, eta(0) (the cap for n < 1)."""
     if ut > 0.0:
         rate = ut / d_f
+        if mode == WALL_SHEAR_LAYER:
+            tau_w = layer_wall_stress(ut, d_f, G, K, n_index, tau_c)
+            return min(max(tau_w, 0.0) / rate, eta_cap)
         r = 1.0
         if mode == WALL_SHEAR_QUADRATIC:
             r = 2.0 - dudn / rate

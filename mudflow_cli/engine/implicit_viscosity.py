@@ -427,11 +427,12 @@ def _cg_update_chunk(c, idx, m, dt, alpha, px, py, apx, apy, qx, qy, wx, wy, awx
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def cg_solve(lists, box, near, op, fs, ws, x, y, momentum, m, dt, bx, by, wx, wy, awx, awy, rx,
-             ry, zx, zy, px, py, apx, apy, qx, qy, pwx, pwy, tol, max_it, bnorm):
+             ry, zx, zy, px, py, apx, apy, qx, qy, pwx, pwy, fslot, tol, max_it, bnorm):
     """Preconditioned conjugate gradients for w - dt A w = b (eqs. 4 and 6, I1) in the mass
     inner product, all in one compiled function: w and A w (awx, awy) hold the starting guess and
     its A(w) on entry, the solution and its A(w) on return. A is `_operator_at` (the iterate p
-    copied into the padded slots pwx, pwy before each application: separate arguments, as the
+    in the padded slots pwx, pwy too: copied once, then written at fslot[i] by each update of
+    p, so an iteration opens four parallel regions, not five; separate arguments, as the
     Near arrays of rates.density_strain_pass, since a store into an array taken from a tuple
     argument was lost inside this loop), P the 2 x 2
     block-Jacobi preconditioner (op.pxx, op.pxy, op.pyy). Every dot product is summed over fixed
@@ -456,11 +457,11 @@ def cg_solve(lists, box, near, op, fs, ws, x, y, momentum, m, dt, bx, by, wx, wy
     res = math.sqrt(max(rr, 0.0)) / bnorm
     if res <= tol:
         return True, 0, res
+    for s in prange(fsrc.size):
+        j = fsrc[s]
+        pwx[s] = px[j] if j >= 0 else 0.0
+        pwy[s] = py[j] if j >= 0 else 0.0
     for it in range(1, max_it + 1):
-        for s in prange(fsrc.size):
-            j = fsrc[s]
-            pwx[s] = px[j] if j >= 0 else 0.0
-            pwy[s] = py[j] if j >= 0 else 0.0
         for t in prange(idx.size):
             i = idx[t]
             apx[i], apy[i] = _operator_at(t, i, lists, box, near, op, fs, ws, x, y, pwx, pwy,
@@ -488,8 +489,12 @@ def cg_solve(lists, box, near, op, fs, ws, x, y, momentum, m, dt, bx, by, wx, wy
         beta = rz_new / rz
         for t in prange(idx.size):
             i = idx[t]
-            px[i] = zx[i] + beta * px[i]
-            py[i] = zy[i] + beta * py[i]
+            pxi = zx[i] + beta * px[i]
+            pyi = zy[i] + beta * py[i]
+            px[i] = pxi
+            py[i] = pyi
+            pwx[fslot[i]] = pxi
+            pwy[fslot[i]] = pyi
         rz = rz_new
     return False, max_it, res
 
@@ -638,7 +643,7 @@ class ViscousSolver:
                                    e.momentum, m, dt, bx, by, wx, wy, self.awx, self.awy,
                                    self.rx, self.ry, self.zx, self.zy, self.px, self.py,
                                    self.apx, self.apy, self.qx, self.qy, self._fs.wx,
-                                   self._fs.wy, self.tol, self.max_it, bnorm)
+                                   self._fs.wy, e.fslot, self.tol, self.max_it, bnorm)
         return ok, it, res
 
     def _bicgstab(self, e, idx, m, dt, bx, by, bnorm):

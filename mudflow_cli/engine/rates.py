@@ -94,6 +94,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     closure = morris_walls and model.wall_shear != WALL_SHEAR_PARTICLES
     wall_shear = model.wall_shear
     wall_floor = model.wall_floor
+    gx = model.gx
+    gy = model.gy
     ih, cf, _ = lane_factors(h)
     h2x4 = 4.0 * h * h
     for t in prange(lists.n_fluid):
@@ -237,8 +239,11 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
                 dudn = 0.0
                 if ut > 0.0:                 # t . L n, t = u_t / |u_t|
                     dudn = (utx * (gxx * nx + gxy * ny) + uty * (gyx * nx + gyy * ny)) / ut
-                eta_wall[i] = wall_closure_viscosity(wall_shear, ut, df, dudn, K, n_index,
-                                                     tau_c, B, eta_cap)
+                drive = 0.0                  # WS2c: rho g . t, the layer's driving force
+                if ut > 0.0:
+                    drive = rhoi * (gx * utx + gy * uty) / ut
+                eta_wall[i] = wall_closure_viscosity(wall_shear, ut, df, dudn, drive, K,
+                                                     n_index, tau_c, B, eta_cap)
                 d_wall[i] = df
             else:
                 eta_wall[i] = 0.0

@@ -11,7 +11,9 @@ import numpy as np
 from numba import njit
 
 from mudflow_cli.engine.flags import FASTMATH
-from mudflow_cli.engine.simd import vexp_core, vpow_core, vselect, vsplat
+from mudflow_cli.engine.simd import vany, vexp_core, vlog_core, vselect, vsplat
+
+EXP_NEGLIGIBLE = 37.5      # e^-x < 2^-54 beyond: 1 - e^-x is 1 to the bit
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -58,22 +60,32 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     (eq. 2); eta = tau_bar / c, capped at eta_cap (where eta(c) itself is at the cap, tau is
     linear in g and the cap is the pair's viscosity). tau'' c^2 = n (n - 1) K c^n - tau_c (B c)^2
     e^(-B c), so with rel = dlt / c <= 2 every lane is finite for any c >= 0 (c = 0 counts as
-    1e-300: eta(0), the cap for n < 1). e^(-B c) and c^n are simd.vexp_core and vpow_core, within
-    1 ulp each (not libm's bits)."""
+    1e-300: eta(0), the cap for n < 1).
+
+    e^(-B c) is simd.vexp_core (1 ulp), taken only when a lane has B c < EXP_NEGLIGIBLE: beyond,
+    1 - e^(-B c) is 1 to the bit and e^(-B c) counts as 0 (the curvature's tau_c (B c)^2 e^(-B c)
+    is then below 8e-14 tau_c), lane by lane, so a pair's value never depends on its lane-mates.
+    c^n is e^(n log c) in plain doubles (simd.vlog_core, vexp_core): within (1 + 1.5 |n log c|)
+    ulp, a few ulp at the rates of a flow (the two-part simd.vpow_core, 1 ulp, cost 1.8x as much
+    and this pass 10 %: benchmarks/README.md, "Cheaper chord arithmetic")."""
     cp = vselect(c > 1e-300, c, vsplat(1e-300))
     icp = 1.0 / cp
     rel = dlt * icp
     rel = vselect(rel < 2.0, rel, vsplat(2.0))
     x = B * cp
-    # e^(-x), x clipped to 700: beyond, 1 - e^(-x) is 1 to the bit and x^2 e^(-x) stays below
-    # 1e-280 (either way) for any shear rate below 1e7 1/s
-    ex = vexp_core(-vselect(x < 700.0, x, vsplat(700.0)))
+    small = x < EXP_NEGLIGIBLE
+    if vany(small):
+        ex = vselect(small, vexp_core(-vselect(small, x, vsplat(0.0))), vsplat(0.0))
+    else:
+        ex = vsplat(0.0)
     plastic = tau_c * vselect(x < 1e-5, x * (1.0 - 0.5 * x), 1.0 - ex)
     if n_index == 1.0:
         power = K * cp
     else:
-        # c^n within 1 ulp (below e^-708, only for n > 1 as c -> 0: e^-708, ~3e-308)
-        power = K * vpow_core(cp, vsplat(n_index))
+        # c^n = e^(n log c), the exponent clipped to [-708, 709] (n > 1 as c -> 0: ~3e-308)
+        y = n_index * vlog_core(cp)
+        y = vselect(y > -708.0, y, vsplat(-708.0))
+        power = K * vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
     tau = power + plastic
     curv = n_index * (n_index - 1.0) * power - tau_c * (x * x) * ex       # tau''(c) c^2
     eta = (tau + curv * (rel * rel) * (1.0 / 24.0)) * icp

@@ -29,7 +29,7 @@ VISCOUS_SCHEMES = ("explicit", "implicit", "trbdf2")
 WALL_IMPEDANCE = {"none": rates.IMPEDANCE_NONE, "acoustic": rates.IMPEDANCE_ACOUSTIC,
                   "limited": rates.IMPEDANCE_LIMITED}
 WALL_SHEAR = {"particles": boundary.WALL_SHEAR_PARTICLES, "linear": boundary.WALL_SHEAR_LINEAR,
-              "closure": boundary.WALL_SHEAR_QUADRATIC}
+              "closure": boundary.WALL_SHEAR_QUADRATIC, "layer": boundary.WALL_SHEAR_LAYER}
 WALL_SHEAR_FLOOR = 0.25                     # closure: d_f counted as at least this many dp (WS1)
 PAIR_VISCOSITY = {"harmonic": momentum.PAIR_HARMONIC, "chord": momentum.PAIR_CHORD}
 
@@ -92,7 +92,7 @@ class EngineOptions:
     wall_contact: float = 0.1               # eq. W3 contact distance / dp (boundary.py); 0 = off
     density_filter: str = "none"            # "none" | "shepard" (continuity.shepard_filter)
     density_filter_interval: int = 30       # steps between two filter passes
-    wall_shear: str = numerics_defaults.AUTO   # "particles" | "linear" | "closure" (WS1-4) | "auto"
+    wall_shear: str = numerics_defaults.AUTO   # particles | linear | closure | layer (WS) | auto
     pair_viscosity: str = numerics_defaults.AUTO   # "harmonic" | "chord" (PV1-PV3) | "auto"
     viscous_normalisation: bool | str = numerics_defaults.AUTO   # eq. PV4; "auto"
 
