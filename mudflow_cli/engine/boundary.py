@@ -235,19 +235,22 @@ def layer_wall_stress(ut, d_f, G, K, n_index, tau_c):
     lo = min(tau_l, tau_l + span)
     hi = max(tau_l, tau_l + span)
     t = 0.5 * (lo + hi)
-    for _ in range(60):
+    for _ in range(100):
         f = (_hb_rate_integral(t, K, n_index, tau_c)
              - _hb_rate_integral(t - span, K, n_index, tau_c)) / span - rate
+        if f == 0.0:
+            return t
         if f > 0.0:
             hi = t
         else:
             lo = t
+        if hi - lo <= 1e-14 * abs(t):
+            return t
         df = (_hb_rate(t, K, n_index, tau_c) - _hb_rate(t - span, K, n_index, tau_c)) / span
-        step = f / df if df > 0.0 else 0.0
-        nt = t - step
+        nt = t - f / df if df > 0.0 else 0.5 * (lo + hi)     # bisection where Newton cannot
         if not (lo < nt < hi):
             nt = 0.5 * (lo + hi)
-        if abs(nt - t) <= 1e-14 * abs(t) or hi - lo <= 1e-14 * abs(t):
+        if abs(nt - t) <= 1e-14 * abs(t):
             return nt
         t = nt
     return t
