@@ -14,7 +14,7 @@ from mudflow_cli.config.case import load_case, validate_case
 from mudflow_cli.engine import Engine
 from mudflow_cli.engine.clusters import lane_offsets
 from mudflow_cli.engine.momentum import chord_rate_lanes, moment_factor_lanes
-from mudflow_cli.engine.rheology import chord_viscosity_lanes, hb_viscosity
+from mudflow_cli.engine.rheology import EXP_NEGLIGIBLE, chord_viscosity_lanes, hb_viscosity
 from mudflow_cli.engine.simd import LANES, vabs, vload, vsplat, vstore
 from mudflow_cli.errors import UserError
 from mudflow_cli.geometry import build_particles
@@ -109,7 +109,7 @@ def test_chord_viscosity_of_a_pair_does_not_depend_on_its_lane_mates():
     got = chord_viscosity(c, dlt)
     assert np.array_equal(chord_viscosity(c[perm], dlt[perm]), got[perm])
     # and beyond the threshold e^(-B c) adds nothing a double can hold: 1 - e^(-Bc) == 1.0
-    assert 1.0 - math.exp(-37.5) == 1.0
+    assert 1.0 - math.exp(-EXP_NEGLIGIBLE) == 1.0
 
 
 @njit(error_model="numpy")

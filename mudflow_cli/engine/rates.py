@@ -21,8 +21,9 @@ replaced by `vselect`), so it adds exactly zero.
 
 from numba import njit, prange
 
-from mudflow_cli.engine.boundary import (WALL_ADAMI, WALL_SHEAR_PARTICLES, monaghan_kajtar_lanes,
-                                         wall_closure_viscosity, wall_theta_lanes)
+from mudflow_cli.engine.boundary import (WALL_ADAMI, WALL_SHEAR_LAYER, WALL_SHEAR_PARTICLES,
+                                         monaghan_kajtar_lanes, wall_closure_viscosity,
+                                         wall_theta_lanes)
 from mudflow_cli.engine.clusters import lane_offsets
 from mudflow_cli.engine.flags import FASTMATH
 from mudflow_cli.engine.kernel import kernel_f_lanes, lane_factors
@@ -240,7 +241,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
                 if ut > 0.0:                 # t . L n, t = u_t / |u_t|
                     dudn = (utx * (gxx * nx + gxy * ny) + uty * (gyx * nx + gyy * ny)) / ut
                 drive = 0.0                  # WS2c: rho g . t, the layer's driving force
-                if ut > 0.0:
+                if wall_shear == WALL_SHEAR_LAYER and ut > 0.0:
                     drive = rhoi * (gx * utx + gy * uty) / ut
                 eta_wall[i] = wall_closure_viscosity(wall_shear, ut, df, dudn, drive, K,
                                                      n_index, tau_c, B, eta_cap)
