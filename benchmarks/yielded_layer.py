@@ -23,8 +23,8 @@ of the flume is about twice as thick (6-9 mm under a front moving at 0.5-1 m/s) 
 dp = 2-6 mm, i.e. the same delta/dp = 1-4.
 
 Each run starts from the exact regularised profile (so it only relaxes to the SPH steady state),
-a strip 12 dp long (4 kernel supports), 4 wall rows, h = 1.5 dp, M = 0.1 on H, the case file's
-defaults otherwise: eq. 6 (morris), eq. 10 walls (extrapolated, theta_max 1.5), eq. 9 (Rusanov,
+a strip 12 dp long (4 kernel supports), 4 wall rows, h = 1.5 dp, M = 0.1 on H (`--mach`), the
+case file's defaults otherwise: eq. 6 (morris), eq. 10 walls (extrapolated, theta_max 1.5), eq. 9 (Rusanov,
 hydrostatic part discounted), staggered density, limited wall impedance, wall contact W3 at 0.1 dp,
 and the implicit viscous step (the default) or the explicit one. Engine threads = 1.
 
@@ -54,6 +54,7 @@ tau_w = rho g sin(theta) H the exact bed stress).
     python benchmarks/yielded_layer.py --plot docs/figures/yielded-layer-before.png
     python benchmarks/yielded_layer.py --from-output implicit.txt explicit.txt --plot fig.png
     python benchmarks/yielded_layer.py --on-exact        # wall rules on the exact profile only
+    python benchmarks/yielded_layer.py --static --ratios 2 4   # the operator's own steady state
 
 Set-ups and closed forms: tests/sph_cases.py (`yielded_layer`, `film_plug_speed`,
 `film_regularised_profile`, `hb_regularised_rate`), shared with tests/test_yielded_layer.py.
@@ -118,8 +119,11 @@ def parse_settings(items) -> dict:
     return out
 
 
+MACH = {"mach": 0.1}                             # --mach (on H)
+
+
 def build(per_delta: int, scheme: str):
-    return yielded_layer(per_delta, DELTA, RHO, TAU, K, N, B, CAP, THETA, g=G,
+    return yielded_layer(per_delta, DELTA, RHO, TAU, K, N, B, CAP, THETA, g=G, mach=MACH["mach"],
                          viscous_scheme=scheme, **{"rusanov_coefficient": 1.0, **WALL, **OPTIONS})
 
 
@@ -227,6 +231,63 @@ def on_exact_table(ratios) -> None:
             cells.append(f"{-100 * a.mean():+.0f} % ({a[row == 0].mean():+.2f}, "
                          f"{a[row == 1].mean():+.2f})")
         print(f"| {rule} | " + " | ".join(cells) + " |", flush=True)
+
+
+def static_steady(per_delta: int) -> dict:
+    """The steady state of the engine's force evaluation on the frozen initial lattice (no time
+    stepping: rows keep their heights, x-phases and densities): row speeds u_r with zero net
+    along-bed acceleration of each row, by Newton's method on the row speeds (finite-difference
+    Jacobian), the explicit operator, and the viscous acceleration of the exact steady state
+    (-g sin theta along the bed) as the last step's (eq. PV5 reads it). Its plug speed against
+    a run's separates the operator's error from what the particles' motion adds."""
+    engine, info = build(per_delta, "explicit")
+    nf, dp, ga = engine.nf, info["dp"], info["g_along"]
+    row = np.floor(info["y0"] / dp).astype(int)[engine.ids[:nf]]      # slot order
+    rows = row.max() + 1
+    def residual(ur):
+        engine.avx[:nf] = -ga               # (the explicit pass 2 overwrites them)
+        engine.avy[:nf] = 0.0
+        engine.u[:nf] = ur[row]
+        engine.v[:nf] = 0.0
+        engine._forces(engine.x, engine.y, engine.u, engine.v, engine.rho)
+        return np.bincount(row, engine.ax[:nf], rows) / np.bincount(row, None, rows) / ga
+
+    u = np.bincount(row, engine.u[:nf], rows) / np.bincount(row, None, rows)
+    r = residual(u)
+    on_exact = r.copy()
+    for _ in range(40):
+        if np.max(np.abs(r)) < 1e-10:
+            break
+        jac = np.empty((rows, rows))
+        for j in range(rows):
+            step = 1e-6 * max(abs(u[j]), 1e-4)
+            probe = u.copy()
+            probe[j] += step
+            jac[:, j] = (residual(probe) - r) / step
+        du = np.linalg.solve(jac, -r)
+        lam = 1.0
+        while lam > 1e-4:
+            trial = u + lam * du
+            rt = residual(trial)
+            if np.max(np.abs(rt)) < np.max(np.abs(r)):
+                break
+            lam *= 0.5
+        u, r = trial, rt
+    H = info["H"]
+    regularised = float(film_regularised_profile(np.array([H]), H, RHO, ga, K, N, TAU, B, CAP)[0])
+    return dict(per_delta=per_delta, plug=float(u[-1]), regularised=regularised,
+                residual=float(np.max(np.abs(r))), on_exact=on_exact)
+
+
+def print_static(ratios) -> None:
+    print("| delta/dp | static plug / U_reg - 1 | final residual / (g sin) | net accel. of rows "
+          "0-5 on the exact profile / (g sin) |")
+    print("|---|---|---|---|")
+    for k in ratios:
+        st = static_steady(k)
+        rows = ", ".join(f"{a:+.3f}" for a in st["on_exact"][:6])
+        print(f"| {k} | {100 * (st['plug'] / st['regularised'] - 1):+.2f} % | "
+              f"{st['residual']:.0e} | {rows} |", flush=True)
 
 
 def print_summary(results, header: bool = True) -> None:
@@ -344,20 +405,31 @@ def main() -> None:
     ap.add_argument("--plot", type=Path, default=None, help="write the error curve as PNG")
     ap.add_argument("--on-exact", action="store_true",
                     help="no runs: each wall rule's bed stress error on the exact profile")
+    ap.add_argument("--static", action="store_true",
+                    help="no runs: the steady state of the force evaluation on the frozen "
+                    "initial lattice (Newton on the row speeds)")
     ap.add_argument("--from-output", type=Path, nargs="*", default=None,
                     help="no runs: plot the summary rows of saved outputs of this script")
     ap.add_argument("--wall-velocity", default="extrapolated",
                     choices=["extrapolated", "morris1997", "adami", "zero"],
                     help="numerics.wall_velocity (default: the case file's, eq. 10 as printed)")
+    ap.add_argument("--mach", type=float, default=0.1,
+                    help="M on the layer's depth H, c = sqrt(g cos H) / M (default 0.1)")
     ap.add_argument("--threads", type=int, default=1, help="Numba threads (default 1)")
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                     help="an engine option (EngineOptions field, e.g. wall_shear=closure, "
                     "theta_max=4); repeatable")
     args = ap.parse_args()
     WALL["wall_velocity"] = args.wall_velocity
+    MACH["mach"] = args.mach
     OPTIONS.update(parse_settings(args.settings))
     if args.on_exact:
         on_exact_table(args.ratios)
+        return
+    if args.static:
+        print(f"# static steady state, M = {args.mach:g}"
+              + "".join(f", {k} = {v}" for k, v in OPTIONS.items()))
+        print_static(args.ratios)
         return
     if args.from_output:
         points = [p for path in args.from_output for p in read_points(path)]
@@ -368,7 +440,7 @@ def main() -> None:
     print(f"# yielded_layer.py, {date.today()}, {platform.python_version()}, numba "
           f"{numba.__version__}, {args.threads} thread(s); delta = {DELTA * 1e3:.3f} mm, "
           f"h_stop = {H_STOP * 1e3:.3f} mm, {args.time:g} s per run, wall velocity "
-          f"{args.wall_velocity}"
+          f"{args.wall_velocity}, M = {args.mach:g}"
           + "".join(f", {k} = {v}" for k, v in OPTIONS.items()) + "\n")
     results = []
     for scheme in args.schemes:

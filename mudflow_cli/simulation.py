@@ -60,7 +60,7 @@ def engine_options(case, flume) -> EngineOptions:
         wall_impedance=num.wall_impedance, density_update=num.density_update,
         wall_contact=num.wall_contact, skin=num.neighbour_skin,
         density_filter=num.density_filter, density_filter_interval=num.density_filter_interval,
-        wall_shear=num.wall_shear, pair_viscosity=num.pair_viscosity,
+        wall_shear=num.wall_shear, pair_viscosity=num.pair_viscosity, chord_span=num.chord_span,
         viscous_normalisation=num.viscous_normalisation)
 
 

@@ -52,7 +52,7 @@ def full() -> dict:
         density_update="staggered", wall_contact=0.2, neighbour_skin=0.3,
         density_filter="shepard", density_filter_interval=20,
         wall_shear="particles",          # the only value with boundary = "monaghan"
-        pair_viscosity="chord", viscous_normalisation=True,
+        pair_viscosity="chord", viscous_normalisation=True, chord_span="balance",
     )
     raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2,
                   "checkpoint_interval": 60.0}
@@ -412,11 +412,12 @@ def test_hash_is_the_sha256_of_the_canonical_toml_with_default_threads():
     import hashlib
 
     c = validate_case(with_(minimal(), run__threads=3, run__checkpoint_interval=5.0), SRC)
-    # run.checkpoint_interval is not part of the identity, nor numerics.neighbour_skin and the
-    # density filter at their defaults: the hashes of cases written before the keys existed stay
+    # run.checkpoint_interval is not part of the identity, nor numerics.neighbour_skin, the
+    # density filter and chord_span at their defaults: the hashes of cases written before the
+    # keys existed stay
     expected_text = case_to_toml(validate_case(minimal(), SRC))
     for line in ("checkpoint_interval = 300.0", "neighbour_skin = 0.2", 'density_filter = "none"',
-                 "density_filter_interval = 30"):
+                 "density_filter_interval = 30", 'chord_span = "rates"'):
         assert line + "\n" in expected_text
         expected_text = expected_text.replace(line + "\n", "")
     assert "checkpoint_interval" not in expected_text and "neighbour_skin" not in expected_text
@@ -429,9 +430,10 @@ def test_hash_is_the_sha256_of_the_canonical_toml_with_default_threads():
 
 
 def test_the_papers_reading_of_the_viscous_options_keeps_the_hash_of_runs_before_them():
-    """A case that asks for the paper's reading of the three issue-21 options hashes as every
-    run before the options existed (they are left out at those values), so those runs keep
-    their ids; the "auto" default resolves to other values and takes new ids."""
+    """A case that asks for the paper's reading of the three issue-21 options (and the default
+    chord_span, "rates") hashes as every run before the options existed (they are left out at
+    those values), so those runs keep their ids; the "auto" default resolves to other values
+    and takes new ids."""
     import hashlib
 
     paper = validate_case(with_(minimal(), numerics__wall_shear="particles",
@@ -439,7 +441,8 @@ def test_the_papers_reading_of_the_viscous_options_keeps_the_hash_of_runs_before
                                 numerics__viscous_normalisation=False), SRC)
     text = case_to_toml(paper)
     for line in ('wall_shear = "particles"', 'pair_viscosity = "harmonic"',
-                 "viscous_normalisation = false", "checkpoint_interval = 300.0",
+                 "viscous_normalisation = false", 'chord_span = "rates"',
+                 "checkpoint_interval = 300.0",
                  "neighbour_skin = 0.2", 'density_filter = "none"', "density_filter_interval = 30"):
         assert line + "\n" in text
         text = text.replace(line + "\n", "")

@@ -280,7 +280,7 @@ def test_pass2_and_operator_are_their_lane_order_emulation_bit_for_bit(flowing):
     rates.momentum_pass(e.lists, e.box, e.model, e.slots, e.wall_slots, x, y, e.us, e.vs,
                         e.mass, e.irho, e.prho2, e.support, e.eta, e.txx, e.txy, e.tyy,
                         np.zeros(n), np.zeros(n), e.fslot, e.near, e._chord[1], viscous, *op,
-                        *blocks, ax, ay)
+                        *blocks, ax, ay, np.zeros(n), np.zeros(n))
     fs, ws, nr, m = e.slots, e.wall_slots, e.near, e.model
     want_ax, want_ay, coef = np.zeros(n), np.zeros(n), np.zeros_like(op[0])
     pxx, pyy, qxx, qyy = (np.zeros(n) for _ in range(4))

@@ -13,7 +13,8 @@ from numba import njit
 from mudflow_cli.config.case import load_case, validate_case
 from mudflow_cli.engine import Engine
 from mudflow_cli.engine.clusters import lane_offsets
-from mudflow_cli.engine.momentum import chord_rate_lanes, moment_factor_lanes
+from mudflow_cli.engine.momentum import (SPAN_BALANCE, chord_rate_lanes, moment_factor_lanes,
+                                         stress_span_lanes)
 from mudflow_cli.engine.rheology import EXP_NEGLIGIBLE, chord_viscosity_lanes, hb_viscosity
 from mudflow_cli.engine.simd import LANES, vabs, vload, vsplat, vstore
 from mudflow_cli.errors import UserError
@@ -258,9 +259,10 @@ def test_pair_options_in_the_case_file():
 
 @njit(error_model="numpy")
 def _own_pair_viscosities(lists, box, fs, x, y, u, v, fslot, ff_end, ff_cl, K, n, tau_c, B, cap,
-                          out):
+                          balance, rho0, out):
     """Each target's chord viscosity of each of its `near` entries, computed by the target
-    itself (what pass 2 computed before 0.5.1), into out[entry LANES + lane]."""
+    itself (what pass 2 computed before 0.5.1), into out[entry LANES + lane]; with `balance`
+    PV2's span is eq. PV5's stress span."""
     for t in range(lists.n_fluid):
         i = lists.targets[t]
         si = fslot[i]
@@ -273,20 +275,29 @@ def _own_pair_viscosities(lists, box, fs, x, y, u, v, fslot, ff_end, ff_cl, K, n
                                  vload(fs.lxx, s0), vload(fs.lxy, s0), vload(fs.lyx, s0),
                                  vload(fs.lyy, s0), u[i] - vload(fs.u, s0), v[i] - vload(fs.v, s0),
                                  dx, dy, r2)
-            vstore(out, k * LANES, chord_viscosity_lanes(c, vabs(gj - gi), K, n, tau_c, B, cap))
+            if balance:
+                span = stress_span_lanes(gi, gj, fs.lxx[si], fs.lxy[si], fs.lyx[si], fs.lyy[si],
+                                         vload(fs.lxx, s0), vload(fs.lxy, s0), vload(fs.lyx, s0),
+                                         vload(fs.lyy, s0), fs.avx[si], fs.avy[si],
+                                         vload(fs.avx, s0), vload(fs.avy, s0), dx, dy, r2, rho0)
+                vstore(out, k * LANES, chord_viscosity_lanes(c, span, K, n, tau_c, B, cap, True))
+            else:
+                vstore(out, k * LANES, chord_viscosity_lanes(c, vabs(gj - gi), K, n, tau_c, B,
+                                                             cap))
 
 
-def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_bit(tmp_path):
+@pytest.mark.parametrize("span", ["rates", "balance"])
+def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_bit(tmp_path, span):
     """rates.pair_viscosity_pass computes a fluid pair's chord viscosity once and writes it into
     both particles' entries (clusters.reverse_entries): on a flowing tiny flume (the default
     scheme), every `near` lane inside the support holds, to the bit, what its target computes
     itself, and about half of them were written by the other particle's target."""
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
-    case = load_case(path, {})
+    case = load_case(path, {"numerics.chord_span": span})
     parts, flume = build_particles(case)
     e = Engine(parts, engine_options(case, flume))
-    assert e.chord_pairs
+    assert e.chord_pairs and (e.model.chord_span == SPAN_BALANCE) == (span == "balance")
     while e.time < 0.1:
         assert e.step(e.next_dt().dt), e.status_reason
     x, y, u, v = e.xs, e.ys, e.us, e.vs                  # the lists hold for this state
@@ -294,7 +305,8 @@ def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_b
     nr, m, lists = e.near, e.model, e.lists
     own = np.zeros(nr.ff_f.size)
     _own_pair_viscosities(lists, e.box, e.slots, x, y, u, v, e.fslot, nr.ff_end,
-                          nr.ff_cl, m.K, m.n_index, m.tau_c, m.B, m.eta_cap, own)
+                          nr.ff_cl, m.K, m.n_index, m.tau_c, m.B, m.eta_cap,
+                          m.chord_span == SPAN_BALANCE, m.rho0, own)
     stored = np.zeros_like(own)
     support = np.zeros(own.size, bool)                   # the near lanes inside r < 2h
     theirs = 0

@@ -182,6 +182,11 @@ class NumericsSection(TomlModel):
         numerics_defaults.AUTO, description="divide the viscous pair terms of eqs. 4 and 6 by the "
         "kernel's discrete second moment tr(M)/2 (eq. PV4; false as printed); auto = true with "
         "momentum = 'morris' or 'cleary', false with 'stress'")
+    chord_span: Literal["rates", "balance"] = Field(
+        "rates", description="with pair_viscosity = 'chord': the span of the stress along a "
+        "pair in eq. PV2, from the particles' shear rates (rates) or from the momentum balance, "
+        "which also puts the wall closure's pair stresses at the pairs' midpoints (balance, eqs. "
+        "PV5, PV6)")
     monaghan_strength: float = Field(
         0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
@@ -222,6 +227,10 @@ class NumericsSection(TomlModel):
             numerics_defaults.resolved_options(self.wall_shear, self.pair_viscosity,
                                                self.viscous_normalisation, self.momentum,
                                                self.boundary))
+        if self.chord_span == "balance" and self.pair_viscosity != "chord":
+            raise ValueError("chord_span = 'balance' is the span of the chord pair viscosity: it "
+                             "needs pair_viscosity = 'chord' (or 'auto', which picks the form the "
+                             "case has)")
         if self.wall_shear != "particles" and self.boundary != "morris":
             raise ValueError(f"wall_shear = '{self.wall_shear}' replaces the viscous pairs of Morris "
                              "wall particles: it needs boundary = 'morris' (or wall_shear = "

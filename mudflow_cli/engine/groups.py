@@ -11,8 +11,10 @@ positional arguments (where order bugs hide).
   vector load): positions [m], velocities [m/s], density [kg/m^3], mass [kg], volume m/rho [m^2],
   1/rho, p/rho^2, viscosity [Pa s], deviatoric stress (eq. 5) [Pa], the implicit solve's
   iterate w [m/s], and for the chord pair viscosity and the viscous normalisation (eqs. PV1-PV4)
-  the renormalised velocity gradient L [1/s], the shear rate [1/s] and tr(M)/2 of pass 1. Refreshed from the particle arrays by `Engine` before each loop that reads
-  them (fillers: far away, zero mass and volume).
+  the renormalised velocity gradient L [1/s], the shear rate [1/s] and tr(M)/2 of pass 1, and
+  for eqs. PV5 and PV6 the viscous acceleration of the last step [m/s^2]. Refreshed from the
+  particle arrays by `Engine` before each loop that reads them (fillers: far away, zero mass
+  and volume).
 - `WallSlots`: the same per padded wall slot: position, mass, wall line (n, off) and the wall
   particle's own distance behind it dw = off - n . r_w [m], and the wall pass's density, volume,
   1/rho, p/rho^2 and mirrored velocity ("adami").
@@ -25,8 +27,9 @@ positional arguments (where order bugs hide).
   cap), the momentum form (momentum.STRESS | CLEARY | MORRIS), the walls (rates.BOUNDARY_*,
   boundary.WALL_*, theta_max of eq. 10, Monaghan–Kajtar K/beta, the wall impedance of eq. W2,
   the wall shear treatment boundary.WALL_SHEAR_* and its distance floor [m], eq. WS1), the
-  renormalised velocity gradient switch, the pair viscosity (momentum.PAIR_*, eqs. PV1-PV3) and
-  the viscous normalisation switch (eq. PV4). Built once per engine (`model_of`).
+  renormalised velocity gradient switch, the pair viscosity (momentum.PAIR_*, eqs. PV1-PV3),
+  the viscous normalisation switch (eq. PV4) and PV2's stress span (momentum.SPAN_*, eqs. PV5,
+  PV6). Built once per engine (`model_of`).
 - `Near`: the list entries with at least one lane inside the kernel support (r < 2h), packed by
   pass 1 in list order with their F_ij per lane (0 outside the support): target t's are slots
   ff_start[t]:ff_end[t] of ff_cl (and LANES times that of ff_f), likewise for its wall
@@ -46,7 +49,8 @@ Lists = namedtuple("Lists", ["n_fluid", "targets", "fsrc", "ff_start", "ff_cl", 
 Box = namedtuple("Box", ["per_x", "per_y", "lx", "ly"])
 Walls = namedtuple("Walls", ["kind", "nx", "ny", "off", "p", "rho", "u", "v"])
 Slots = namedtuple("Slots", ["x", "y", "u", "v", "rho", "mass", "vol", "irho", "prho2", "eta", "txx",
-                             "txy", "tyy", "wx", "wy", "lxx", "lxy", "lyx", "lyy", "gdot", "supp"])
+                             "txy", "tyy", "wx", "wy", "lxx", "lxy", "lyx", "lyy", "gdot", "supp",
+                             "avx", "avy"])
 WallSlots = namedtuple("WallSlots", ["x", "y", "mass", "nx", "ny", "off", "dw", "rho", "vol", "irho",
                                      "prho2", "u", "v"])
 Model = namedtuple("Model", [
@@ -56,7 +60,7 @@ Model = namedtuple("Model", [
     "K", "n_index", "tau_c", "B", "eta_cap",
     "momentum", "correct_gradient",
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
-    "wall_shear", "wall_floor", "pair_viscosity", "normalise",
+    "wall_shear", "wall_floor", "pair_viscosity", "normalise", "chord_span",
 ])
 Near = namedtuple("Near", ["ff_end", "ff_cl", "ff_f", "fw_end", "fw_cl", "fw_f", "ff_k"])
 Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "pxx", "pxy", "pyy"])
@@ -65,7 +69,7 @@ Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "p
 def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n_index, tau_c,
              B, eta_cap, momentum, correct_gradient, boundary, wall_mode, theta_max,
              mk_k_over_beta, impedance, wall_shear=0, wall_floor=0.0, pair_viscosity=0,
-             normalise=False) -> Model:
+             normalise=False, chord_span=0) -> Model:
     """A `Model` with fixed Python types (float / int / bool), so every engine compiles to,
     and loads from Numba's cache, the same kernel signature."""
     f = float
@@ -73,7 +77,7 @@ def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n
                  f(alpha), f(beta), f(K), f(n_index), f(tau_c), f(B), f(eta_cap),
                  int(momentum), bool(correct_gradient), int(boundary), int(wall_mode),
                  f(theta_max), f(mk_k_over_beta), int(impedance), int(wall_shear), f(wall_floor),
-                 int(pair_viscosity), bool(normalise))
+                 int(pair_viscosity), bool(normalise), int(chord_span))
 
 
 def box_of(per_x, per_y, lx, ly) -> Box:

@@ -24,7 +24,7 @@ too fast instead of 1.2 %), so the rates pass only a guard eps = 1e-6 h^2 there.
 
 from numba import njit
 
-from mudflow_cli.engine.simd import vabs, vselect, vsplat
+from mudflow_cli.engine.simd import vabs, vselect, vsplat, vsqrt
 
 STRESS = 0
 CLEARY = 1
@@ -32,6 +32,8 @@ MORRIS = 2
 
 PAIR_HARMONIC = 0          # eqs. 4, 6 as printed: the harmonic mean of the particles' eta
 PAIR_CHORD = 1             # the pair's own viscosity from its chord rate (eqs. PV1-PV3)
+SPAN_RATES = 0             # PV2's span: the particles' shear rates |gdot_j - gdot_i|
+SPAN_BALANCE = 1           # PV2's span: the stress span of the momentum balance (eq. PV5)
 MOMENT_CLIP = 0.05         # eq. PV4: |tr(M)/2 - 1| counted at most this (a full kernel support)
 
 
@@ -104,6 +106,27 @@ def chord_rate_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, lxxj, lxyj, lyxj, lyyj, vxi
     ok = pp > 0.01 * (gbar * gbar) * r2
     ratio = vselect(ok, vabs(vxij * px + vyij * py) / vselect(ok, pp, vsplat(1.0)), vsplat(1.0))
     return gbar * ratio
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def stress_span_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, lxxj, lxyj, lyxj, lyyj, axi, ayi, axj,
+                      ayj, dx, dy, r2, rho0):
+    """The shear stress's change along the pair (eq. PV5) [Pa]: in a locally simple shear flow
+    (velocity along t, varying along n) the momentum balance gives d tau_tn / dn = rho a_v . t,
+    a_v the viscous acceleration, so along r_ij the stress changes by rho |a_v . t| |r_ij . n|;
+    with p = (L_i + L_j)/2 r_ij = gbar (r_ij . n) t (eq. PV1's) that is
+    rho0 |a_bar . p| / gbar, a_bar = (a_v,i + a_v,j)/2 (the last step's), bounded by
+    rho0 |a_bar| r (r_ij along n); 0 where gbar = 0. Symmetric in (i, j) to the bit."""
+    gbar = 0.5 * (gi + gj)
+    px = 0.5 * ((lxxi + lxxj) * dx + (lxyi + lxyj) * dy)
+    py = 0.5 * ((lyxi + lyxj) * dx + (lyyi + lyyj) * dy)
+    ax = 0.5 * (axi + axj)
+    ay = 0.5 * (ayi + ayj)
+    along = vabs(ax * px + ay * py)
+    bound = vsqrt((ax * ax + ay * ay) * r2) * gbar
+    along = vselect(along < bound, along, bound)
+    positive = gbar > 0.0
+    return vselect(positive, rho0 * along / vselect(positive, gbar, vsplat(1.0)), vsplat(0.0))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -8,8 +8,9 @@ Pass 1, `density_strain_pass`: d rho/dt (eq. 3, eq. 9), the velocity gradient, t
 viscosity (eq. 2) and, for eq. 5, the deviatoric stress; packs the list entries with a lane inside
 the kernel support with their F_ij (groups.Near), over which every later pair loop of the step
 runs.
-Between them, `pair_viscosity_pass`: the chord pair viscosity (eqs. PV1-PV3) of each fluid
-pair, computed once for both its particles.
+Between them, `pair_viscosity_pass`: the chord pair viscosity (eqs. PV1-PV3; with
+model.chord_span = SPAN_BALANCE PV2's span is eq. PV5's) of each fluid pair, computed once for
+both its particles.
 Pass 2, `momentum_pass`: pressure + viscous (eq. 4 | 5 | 6) + artificial viscosity (eq. 8) +
 walls (Morris particles or Monaghan–Kajtar forces) + gravity.
 
@@ -28,9 +29,10 @@ from mudflow_cli.engine.clusters import lane_offsets
 from mudflow_cli.engine.flags import FASTMATH
 from mudflow_cli.engine.kernel import kernel_f_lanes, lane_factors
 from mudflow_cli.engine.continuity import continuity_pair, rusanov_pair
-from mudflow_cli.engine.momentum import (CLEARY, MORRIS, PAIR_CHORD, STRESS, artificial_lanes,
+from mudflow_cli.engine.momentum import (CLEARY, MORRIS, PAIR_CHORD, SPAN_BALANCE, STRESS,
+                                         artificial_lanes,
                                          chord_rate_lanes, coefficient_lanes, moment_factor_lanes,
-                                         pressure_lanes, viscous_lanes)
+                                         pressure_lanes, stress_span_lanes, viscous_lanes)
 from mudflow_cli.engine.rheology import chord_viscosity_lanes, hb_viscosity, shear_rate
 from mudflow_cli.engine.simd import (LANES, vabs, vany, vlane, vload, vselect, vsplat, vsqrt,
                                      vstore, vsum)
@@ -288,7 +290,9 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
     lanes' targets. Both entries of a pair hold the same bits, those each target would compute
     itself: chord_rate_lanes is symmetric in (i, j) to the bit. Every element has one writer,
     so any thread count gives the same bits. Lanes outside the support keep an older (finite)
-    value; pass 2 multiplies them by F = 0."""
+    value; pass 2 multiplies them by F = 0. With model.chord_span = SPAN_BALANCE the span of
+    PV2 is the stress span of eq. PV5 (momentum.stress_span_lanes) from the slots' viscous
+    acceleration of the last step (fs.avx, fs.avy)."""
     ff_start = lists.ff_start
     ff_end, ff_cl, ff_k = near.ff_end, near.ff_cl, near.ff_k
     K = model.K
@@ -296,6 +300,8 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
     tau_c = model.tau_c
     B = model.B
     eta_cap = model.eta_cap
+    balance = model.chord_span == SPAN_BALANCE
+    rho0 = model.rho0
     for t in prange(lists.n_fluid):
         i = lists.targets[t]
         xi = x[i]
@@ -303,6 +309,8 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
         ui = u[i]
         vi = v[i]
         si = fslot[i]
+        avxi = fs.avx[si]
+        avyi = fs.avy[si]
         ci = si // LANES
         gi = fs.gdot[si]
         lxxi = fs.lxx[si]
@@ -321,7 +329,14 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
             cij = chord_rate_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
                                    vload(fs.lxy, s0), vload(fs.lyx, s0), vload(fs.lyy, s0),
                                    vxij, vyij, dx, dy, r2)
-            e = chord_viscosity_lanes(cij, vabs(gj - gi), K, n_index, tau_c, B, eta_cap)
+            if balance:                     # eq. PV5: the stress span of the momentum balance
+                dtau = stress_span_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
+                                         vload(fs.lxy, s0), vload(fs.lyx, s0),
+                                         vload(fs.lyy, s0), avxi, avyi, vload(fs.avx, s0),
+                                         vload(fs.avy, s0), dx, dy, r2, rho0)
+                e = chord_viscosity_lanes(cij, dtau, K, n_index, tau_c, B, eta_cap, True)
+            else:
+                e = chord_viscosity_lanes(cij, vabs(gj - gi), K, n_index, tau_c, B, eta_cap)
             q = ff_k[k] * LANES
             vstore(pair_eta, q, e)
             if cj > ci:
@@ -334,7 +349,7 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
 @njit(cache=True, parallel=True, error_model="numpy")
 def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, support, eta, txx,
                   txy, tyy, eta_wall, d_wall, fslot, near, pair_eta, viscous, ff_coef, fw_coef,
-                  qxx, qxy, qyy, pxx, pxy, pyy, ax, ay):
+                  qxx, qxy, qyy, pxx, pxy, pyy, ax, ay, avx, avy):
     """Pass 2 over the entries of `near` (groups.Near, written by pass 1) of each fluid target of
     `lists`: total acceleration (ax, ay) of each fluid particle, the neighbours read from the
     padded slots `fs` (x, y, u, v, mass, irho, prho2, eta, tau) and `ws` (x, y, mass, wall lines,
@@ -351,7 +366,10 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     model.pair_viscosity = PAIR_CHORD (eqs. 4, 6) a fluid pair's viscosity is its own (eqs.
     PV1-PV3), read from pair_eta at the entry's list entry near.ff_k (pair_viscosity_pass), and
     with model.normalise every viscous pair term is divided by the mean kernel moment of its two
-    particles (eq. PV4, the slots' supp; a wall pair by the fluid particle's own)."""
+    particles (eq. PV4, the slots' supp; a wall pair by the fluid particle's own). With
+    model.chord_span = SPAN_BALANCE a closure pair carries the stress at its midpoint (eq. PV6,
+    from the slots' viscous acceleration of the last step) and, with `viscous`, the viscous part
+    of the acceleration is written to (avx, avy) for the next step's eqs. PV5 and PV6."""
     ff_start, fw_start = lists.ff_start, lists.fw_start
     ff_end, ff_cl, ff_f, fw_end, fw_cl, fw_f, ff_k = near
     h = model.h
@@ -370,6 +388,7 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     closure = morris_walls and model.wall_shear != WALL_SHEAR_PARTICLES
     chord = model.pair_viscosity == PAIR_CHORD and momentum != STRESS
     normalise = model.normalise
+    balance = model.chord_span == SPAN_BALANCE
     artificial = alpha > 0.0 or beta > 0.0
     ih = 1.0 / h
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
@@ -392,8 +411,12 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
         surface = support[i] < SURFACE_SUPPORT
         zi = c / iri                    # acoustic impedance rho_i c of the fluid particle
         supi = fs.supp[fslot[i]]        # the normalisation (eq. PV4): i's own
+        avxi = fs.avx[fslot[i]]         # eq. PV6: the last step's viscous acceleration
+        avyi = fs.avy[fslot[i]]
         accx = vsplat(0.0)
         accy = vsplat(0.0)
+        visx = vsplat(0.0)              # explicit: the viscous part of (accx, accy)
+        visy = vsplat(0.0)
         dxx = vsplat(0.0)               # implicit: diagonal block of -A
         dxy = vsplat(0.0)
         dyy = vsplat(0.0)
@@ -429,6 +452,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                                            dy, r2, eps_visc, f, ai, txi, tyi, tzi, f, f, f, f)
                 accx = accx + fx
                 accy = accy + fy
+                visx = visx + fx
+                visy = visy + fy
             else:
                 s = coefficient_lanes(cleary, mv, eta_a, eta_b, iri, irj, f, r2, eps_visc)
                 vstore(ff_coef, k * LANES, s)
@@ -463,6 +488,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                 if viscous:
                     accx = accx + s * ui
                     accy = accy + s * vi
+                    visx = visx + s * ui
+                    visy = visy + s * vi
                 else:
                     wxx = wxx + s
                     wyy = wyy + s
@@ -515,12 +542,29 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                     dfv = vselect(dfv > dwi, dfv, vsplat(dwi))
                     # the wall particle's volume m_j / rho0: its share of the wall's area (its
                     # pressure-extrapolated density would shrink it by p_w / (rho0 c^2) ~ M^2)
+                    dwv = vload(ws.dw, s0)
                     s = coefficient_lanes(False, mv, ewi, vsplat(ewi), iri, vsplat(irho0), f,
-                                          r2, eps_visc) * (1.0 + vload(ws.dw, s0) / dfv)
+                                          r2, eps_visc) * (1.0 + dwv / dfv)
+                    if balance and ewi > 0.0:
+                        # eq. PV6: the pair carries the stress at its midpoint, (d_f - d_w)/2
+                        # from the wall line, tau_w + rho (a_visc . t) (d_f - d_w)/2
+                        un = ui * wnx + vi * wny
+                        utx = ui - un * wnx
+                        uty = vi - un * wny
+                        ut2 = utx * utx + uty * uty
+                        at = avxi * utx + avyi * uty
+                        fac = 1.0 + (0.5 * dwi / (ewi * iri)) * at * (dfv - dwv) / vselect(
+                            ut2 > 0.0, ut2, vsplat(1.0))
+                        fac = vselect(ut2 > 0.0, fac, vsplat(1.0))
+                        fac = vselect(fac > 0.5, fac, vsplat(0.5))
+                        fac = vselect(fac < 1.5, fac, vsplat(1.5))
+                        s = s * fac
                     if viscous:
                         un = ui * wnx + vi * wny
                         accx = accx + s * (ui - un * wnx)
                         accy = accy + s * (vi - un * wny)
+                        visx = visx + s * (ui - un * wnx)
+                        visy = visy + s * (vi - un * wny)
                     else:
                         if adami:
                             vstore(fw_coef, k * LANES, vsplat(0.0))
@@ -541,6 +585,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                                         vsplat(tyi), vsplat(tzi), irj * irj)
                 accx = accx + fx
                 accy = accy + fy
+                visx = visx + fx
+                visy = visy + fy
             else:
                 s = coefficient_lanes(cleary, mv, etai, etaj, iri, irj, f, r2, eps_visc)
                 if adami:
@@ -570,6 +616,9 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                 accy = accy + fy
         ax[i] = model.gx + vsum(accx)
         ay[i] = model.gy + vsum(accy)
+        if viscous and balance:         # eq. PV5 of the next step reads it
+            avx[i] = vsum(visx)
+            avy[i] = vsum(visy)
         if not viscous:
             pxx[i] = vsum(dxx)
             pxy[i] = vsum(dxy)

@@ -51,7 +51,7 @@ def shear_rate(lxx, lxy, lyx, lyy):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
+def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap, stress_span=False):
     """Pair viscosity of the chord rule (numerics.pair_viscosity = "chord", docs/equations.md
     eqs. PV1-PV3) for a cluster of pairs (simd vectors): the pair's mean stress over its span,
     with the shear rate varying linearly along it about the pair's chord rate c [1/s] by
@@ -70,8 +70,6 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
     and this pass 10 %: benchmarks/README.md, "Cheaper chord arithmetic")."""
     cp = vselect(c > 1e-300, c, vsplat(1e-300))
     icp = 1.0 / cp
-    rel = dlt * icp
-    rel = vselect(rel < 2.0, rel, vsplat(2.0))
     x = B * cp
     small = x < EXP_NEGLIGIBLE
     if vany(small):
@@ -87,6 +85,13 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap):
         y = vselect(y > -708.0, y, vsplat(-708.0))
         power = K * vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
     tau = power + plastic
+    if stress_span:                 # eq. PV5: dlt is the stress span [Pa]; rate span dlt / tau'
+        slope = n_index * power * icp + (tau_c * B) * ex
+        slope = vselect(slope > 1e-300, slope, vsplat(1e-300))
+        rel = dlt * icp / slope
+    else:
+        rel = dlt * icp
+    rel = vselect(rel < 2.0, rel, vsplat(2.0))
     curv = n_index * (n_index - 1.0) * power - tau_c * (x * x) * ex       # tau''(c) c^2
     eta = (tau + curv * (rel * rel) * (1.0 / 24.0)) * icp
     eta = vselect(tau < eta_cap * cp, eta, vsplat(eta_cap))

@@ -32,6 +32,7 @@ WALL_SHEAR = {"particles": boundary.WALL_SHEAR_PARTICLES, "linear": boundary.WAL
               "closure": boundary.WALL_SHEAR_QUADRATIC, "layer": boundary.WALL_SHEAR_LAYER}
 WALL_SHEAR_FLOOR = 0.25                     # closure: d_f counted as at least this many dp (WS1)
 PAIR_VISCOSITY = {"harmonic": momentum.PAIR_HARMONIC, "chord": momentum.PAIR_CHORD}
+CHORD_SPAN = {"rates": momentum.SPAN_RATES, "balance": momentum.SPAN_BALANCE}
 
 
 @dataclass
@@ -94,6 +95,7 @@ class EngineOptions:
     density_filter_interval: int = 30       # steps between two filter passes
     wall_shear: str = numerics_defaults.AUTO   # particles | linear | closure | layer (WS) | auto
     pair_viscosity: str = numerics_defaults.AUTO   # "harmonic" | "chord" (PV1-PV3) | "auto"
+    chord_span: str = "rates"      # PV2's stress span: "rates" | "balance" (eqs. PV5, PV6)
     viscous_normalisation: bool | str = numerics_defaults.AUTO   # eq. PV4; "auto"
 
 
@@ -155,7 +157,7 @@ class Engine:
         self.irho = np.zeros(n)
         self.prho2 = np.zeros(n)
         self.support = np.ones(n)
-        self.avx = np.zeros(n)                       # viscous acceleration A(w) (implicit)
+        self.avx = np.zeros(n)                       # viscous acceleration: A(w) (implicit; PV5)
         self.avy = np.zeros(n)
         self.pxx = np.zeros(n)                       # implicit: diagonal blocks of -A
         self.pxy = np.zeros(n)
@@ -176,6 +178,9 @@ class Engine:
             raise ValueError("density_filter needs the staggered density update")
         wall_shear, pair_viscosity, normalise = numerics_defaults.resolved_options(
             o.wall_shear, o.pair_viscosity, o.viscous_normalisation, o.momentum, o.boundary)
+        chord_span = o.chord_span
+        if chord_span not in CHORD_SPAN:
+            raise ValueError(f"chord_span must be one of {tuple(CHORD_SPAN)}")
         if pair_viscosity not in PAIR_VISCOSITY:
             raise ValueError(f"pair_viscosity must be one of {tuple(PAIR_VISCOSITY)} or 'auto'")
         if wall_shear not in WALL_SHEAR:
@@ -183,6 +188,8 @@ class Engine:
         self.wall_shear = WALL_SHEAR[wall_shear]
         self.chord_pairs = (PAIR_VISCOSITY[pair_viscosity] == momentum.PAIR_CHORD
                             and self.momentum != momentum.STRESS)
+        if chord_span == "balance" and not self.chord_pairs:
+            raise ValueError("chord_span = 'balance' needs the chord pair viscosity")
         self.dt_prev = 0.0                           # staggered: the previous step [s]
         self.viscous_solver = (ViscousSolver(n, o.viscous_tolerance, o.viscous_max_iterations)
                                if self.implicit else None)
@@ -220,7 +227,7 @@ class Engine:
             mk_k_over_beta=o.mk_strength / o.mk_beta, impedance=WALL_IMPEDANCE[o.wall_impedance],
             wall_shear=self.wall_shear, wall_floor=WALL_SHEAR_FLOOR * o.dp,
             pair_viscosity=PAIR_VISCOSITY[pair_viscosity],
-            normalise=normalise)
+            normalise=normalise, chord_span=CHORD_SPAN[chord_span])
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._buffers = {}                           # work buffers (`_buffer`), not state
@@ -434,6 +441,8 @@ class Engine:
                                   self.tyy, self.support, eta_wall, d_wall, *grad)
         if self.chord_pairs:                # eqs. PV1-PV3 read the neighbours' L and gdot
             self._to_slots(**dict(zip(("lxx", "lxy", "lyx", "lyy", "gdot"), grad)))
+            if self.model.chord_span == momentum.SPAN_BALANCE:   # eq. PV5: last step's A(w)
+                self._to_slots(avx=self.avx, avy=self.avy)
         if self.chord_pairs or self.model.normalise:
             self._to_slots(supp=self.support)   # (and the target's own, at its slot)
         if self.staggered and dt_density > 0.0:
@@ -461,7 +470,7 @@ class Engine:
                             self.txy, self.tyy, eta_wall, d_wall, self.fslot, self.near,
                             pair_eta, not self.implicit, *self._pair_op,
                             self.qxx, self.qxy, self.qyy, self.pxx, self.pxy, self.pyy, self.ax,
-                            self.ay)
+                            self.ay, self.avx, self.avy)
         t3 = time.perf_counter()
         tm = self.timings
         tm["walls"] += t1 - t0
