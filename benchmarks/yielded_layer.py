@@ -8,9 +8,15 @@ slope): the layer below y = delta shears, the rest rides on it as a plug at
     U_p = n/(n+1) (rho g sin theta / K)^(1/n) delta^((n+1)/n).
 
 With the Papanastasiou regularisation (eq. 2) there is no true plug: the exact *regularised*
-steady profile solves K g^n + tau_c (1 - e^(-B g)) = rho g sin(theta) (H - y) for g(y) (capped
-at eta_cap, as the engine: `sph_cases.hb_regularised_rate`) and integrates du/dy = g from the bed.
-SPH is compared with both.
+steady profile solves K g^n + tau_c (1 - e^(-B g)) = tau(y) for g(y) (capped at eta_cap, as the
+engine: `sph_cases.hb_regularised_rate`) and integrates du/dy = g from the bed, tau(y) the
+weight along the slope of the fluid above y. Since 0.6.0 that weight is the set-up's: its density
+is hydrostatic, rho0 (1 + g cos(theta) (H - y) / c^2), mass rho dp^2, so
+tau(y) = rho0 g sin(theta) ((H - y) + g cos(theta) (H - y)^2 / (2 c^2)). At M = 0.1 the layer is
+0.5 % heavier than at rho0 and its exact plug 4.93 % faster (U_reg = 18.239 mm/s; 17.381 with
+rho0): every "plug / U_reg - 1" printed before 0.6.0 is (1 + e) = 1.0493 (1 + e_new)
+(benchmarks/README.md, "The yielded layer's reference"). SPH is compared with both U_p
+(incompressible, the issue's closed form) and U_reg.
 
 The mud is Laigle & Coussot's (rho = 1410 kg/m3, tau_c = 19 Pa, K = 3.5 Pa s^n, n = 1/3, B = 10 s,
 cap B tau_c = 190 Pa s, the auto cap of the case file for this mud), slope 21 %, so
@@ -142,10 +148,14 @@ def shear_rate_of(eta: float) -> float:
     return math.sqrt(lo * hi)
 
 
-def exact_at(y: np.ndarray, H: float, g_along: float):
-    """Exact regularised u, shear rate and viscosity at heights y."""
-    u = film_regularised_profile(y, H, RHO, g_along, K, N, TAU, B, CAP)
-    g = np.array([hb_regularised_rate(RHO * g_along * (H - yk), K, N, TAU, B, CAP) for yk in y])
+def exact_at(y: np.ndarray, H: float, g_along: float, compressibility: float):
+    """Exact regularised u, shear rate and viscosity at heights y (the set-up's hydrostatic
+    density: the stress is the weight of the fluid above, `film_regularised_profile`)."""
+    u = film_regularised_profile(y, H, RHO, g_along, K, N, TAU, B, CAP,
+                                 compressibility=compressibility)
+    depth = H - y
+    tau = RHO * g_along * (depth + 0.5 * compressibility * depth * depth)
+    g = np.array([hb_regularised_rate(t, K, N, TAU, B, CAP) for t in tau])
     eta = np.array([hb_viscosity(gk, K, N, TAU, B, CAP) for gk in g])
     return u, g, eta
 
@@ -188,7 +198,7 @@ def run(per_delta: int, scheme: str, t_end: float, row_count: int):
     times, speeds = np.array(samples).T
     window = times >= 0.5 * t_end - 1e-12
     mean = {name: value / count for name, value in sums.items()}
-    u_ex, g_ex, eta_ex = exact_at(mean["y"], H, info["g_along"])
+    u_ex, g_ex, eta_ex = exact_at(mean["y"], H, info["g_along"], info["compressibility"])
     table = []
     for r in rows:
         sel = row == r
@@ -201,7 +211,8 @@ def run(per_delta: int, scheme: str, t_end: float, row_count: int):
             accel=float(accel_on_exact[sel].mean())))
     ideal = film_plug_speed(info["delta"], RHO, info["g_along"], K, N)
     regularised = float(film_regularised_profile(np.array([H]), H, RHO, info["g_along"], K, N,
-                                                 TAU, B, CAP)[0])
+                                                 TAU, B, CAP,
+                                                 compressibility=info["compressibility"])[0])
     half = window & (times >= 0.75 * t_end - 1e-12)
     return dict(per_delta=per_delta, scheme=scheme, dp=dp, H=H, delta=info["delta"],
                 rows=int(row.max() + 1), steps=engine.steps, wall=time.perf_counter() - t0,
@@ -274,7 +285,8 @@ def static_steady(per_delta: int) -> dict:
             lam *= 0.5
         u, r = trial, rt
     H = info["H"]
-    regularised = float(film_regularised_profile(np.array([H]), H, RHO, ga, K, N, TAU, B, CAP)[0])
+    regularised = float(film_regularised_profile(np.array([H]), H, RHO, ga, K, N, TAU, B, CAP,
+                                                 compressibility=info["compressibility"])[0])
     return dict(per_delta=per_delta, plug=float(u[-1]), regularised=regularised,
                 residual=float(np.max(np.abs(r))), on_exact=on_exact)
 

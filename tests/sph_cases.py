@@ -244,12 +244,25 @@ def heap_against_back_wall(depth, x_end, dp, layers, rho0, c, g_normal, bed_leng
     return parts, counts * dp
 
 
-def film_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples=4001):
+def film_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples=4001,
+                             compressibility=0.0):
     """Exact steady film of the implemented (capped, regularised) model on an infinite slope:
-    the stress at height s above the bed is rho g_along (h - s) (g_along = g sin theta), zero at
-    the free surface s = h -- the channel half of `hb_regularised_profile` with H = h, F = g_along.
-    """
-    return hb_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples)
+    the stress at height s above the bed is the weight along the slope of the fluid above s,
+    rho g_along (h - s) -- the channel half of `hb_regularised_profile` with H = h,
+    F = g_along -- or, for a layer whose density is hydrostatic,
+    rho (1 + compressibility (h - s)) with compressibility = g cos(theta) / c^2 [1/m] (as
+    `incline_layer` sets it up: mass rho dp^2 at that density),
+    rho g_along ((h - s) + compressibility (h - s)^2 / 2). At M = 0.1 that layer is 0.5 %
+    heavier than one at rho, and its plug up to 5 % faster (a thin yielded layer under a plug
+    amplifies a stress change about twelvefold)."""
+    if compressibility == 0.0:
+        return hb_regularised_profile(s, h, rho, g_along, K, n, tau_c, B, eta_cap, samples)
+    grid = np.linspace(0.0, h, samples)
+    depth = h - grid
+    stress = rho * g_along * (depth + 0.5 * compressibility * depth * depth)
+    rates = np.array([hb_regularised_rate(t, K, n, tau_c, B, eta_cap) for t in stress])
+    u = np.concatenate([[0.0], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(grid))])
+    return np.interp(s, grid, u)
 
 
 def papanastasiou_creep_surface_speed(h, h_stop, B):
@@ -414,8 +427,10 @@ def yielded_layer(per_delta, delta, rho, tau_c, K, n, B, eta_cap, theta, g=9.81,
     `start_exact` the fluid starts at the exact regularised steady profile
     (`film_regularised_profile`), so the run only relaxes to the SPH steady state.
     `options` go to EngineOptions (the engine's defaults otherwise: eq. 6, eq. 10 walls with
-    the wall shear-stress closure, chord pairs and eq. PV4 since 0.3.0, implicit viscous step). Returns (engine, info): info has dp, H, delta (of the rounded H),
-    h_stop, g_along, y0 (initial heights, input order)."""
+    the wall shear-stress closure, chord pairs and eq. PV4 since 0.3.0, implicit viscous step).
+    Returns (engine, info): info has dp, H, delta (of the rounded H), h_stop, g_along,
+    compressibility (g cos(theta) / c^2 of the hydrostatic density: the exact film of this
+    set-up is `film_regularised_profile` with it), y0 (initial heights, input order)."""
     from mudflow_cli.engine import Engine, EngineOptions
     sin, cos = math.sin(theta), math.cos(theta)
     h_stop = tau_c / (rho * g * sin)
@@ -424,12 +439,13 @@ def yielded_layer(per_delta, delta, rho, tau_c, K, n, B, eta_cap, theta, g=9.81,
     c = math.sqrt(g * cos * rows * dp) / mach
     parts, H = incline_layer(rows, cols, dp, layers, rho, c, g * cos)
     nf = parts.n_fluid
+    compressibility = g * cos / c ** 2           # incline_layer's hydrostatic density
     if start_exact:
         parts.u[:nf] = film_regularised_profile(parts.y[:nf], H, rho, g * sin, K, n, tau_c, B,
-                                                eta_cap)
+                                                eta_cap, compressibility=compressibility)
     opts = EngineOptions(dp=dp, h=1.5 * dp, rho0=rho, sound_speed=c, gravity=(g * sin, -g * cos),
                          consistency=K, flow_index=n, yield_stress=tau_c, regularization=B,
                          viscosity_cap=eta_cap, periodic_x=(0.0, cols * dp), **options)
     info = dict(dp=dp, H=H, delta=H - h_stop, h_stop=h_stop, g_along=g * sin,
-                y0=parts.y[:nf].copy())
+                compressibility=compressibility, y0=parts.y[:nf].copy())
     return Engine(parts, opts), info

@@ -7,7 +7,9 @@ the bed over 12 dp, Morris wall particles below, free surface on top; total dept
 H = h_stop + delta with h_stop = 6.68 mm and a yielded layer delta = h_stop / 2 = 3.34 mm
 (H = 3 delta: whole rows at every delta/dp). Closed form (VALIDATION.md, film on a slope):
 U_p = n/(n+1) (rho g sin(theta) / K)^(1/n) delta^((n+1)/n) = 16.71 mm/s; the exact regularised
-film of the implemented model (eq. 2 with B = 10 s, capped) moves 4.04 % faster (17.38 mm/s).
+film of the implemented model (eq. 2 with B = 10 s, capped) moves 4.04 % faster (17.38 mm/s) at
+rho0, and 4.93 % faster again (18.24 mm/s) with the set-up's hydrostatic density (M = 0.1), the
+reference since 0.6.0.
 The layer starts at the exact regularised profile and relaxes to the SPH steady state; the plug
 speed is the top row's mean u, sampled every 0.01 s over the second half of the run. The
 engine's defaults (eq. 6, Morris walls with the wall shear-stress closure, the chord pair
@@ -31,10 +33,11 @@ DELTA = 0.5 * TAU / (RHO * 9.81 * math.sin(THETA))
 RUN_TIME = {2: 3.0, 4: 4.0}
 
 
-def plug_speeds(per_delta):
-    """(SPH plug speed, closed form U_p, exact regularised plug speed) in m/s."""
+def plug_speeds(per_delta, rusanov=1.0):
+    """(SPH plug speed, closed form U_p, exact regularised plug speed of the set-up's layer) in
+    m/s; `rusanov`: eq. 9's coefficient (1: the case file's)."""
     engine, info = yielded_layer(per_delta, DELTA, RHO, TAU, K, N, B, CAP, THETA,
-                                 rusanov_coefficient=1.0)
+                                 rusanov_coefficient=rusanov)
     t_end = RUN_TIME[per_delta]
     top = info["y0"] > info["H"] - info["dp"]
     samples, next_sample = [], 0.5 * t_end
@@ -47,13 +50,14 @@ def plug_speeds(per_delta):
     H = info["H"]
     ideal = film_plug_speed(info["delta"], RHO, info["g_along"], K, N)
     regularised = float(film_regularised_profile(np.array([H]), H, RHO, info["g_along"], K, N,
-                                                 TAU, B, CAP)[0])
+                                                 TAU, B, CAP,
+                                                 compressibility=info["compressibility"])[0])
     return float(np.mean(samples)), ideal, regularised
 
 
 @pytest.fixture(scope="module")
 def layers():
-    return {k: plug_speeds(k) for k in RUN_TIME}
+    return {(k, r): plug_speeds(k, r) for k in RUN_TIME for r in (1.0, 0.0)}
 
 
 def test_closed_forms_of_the_yielded_layer():
@@ -72,27 +76,49 @@ def test_closed_forms_of_the_yielded_layer():
         assert (reg / ideal - 1) * b == pytest.approx(0.404, rel=0.01)
 
 
+def test_the_exact_film_of_the_set_up_counts_its_hydrostatic_density():
+    """The layer's density is hydrostatic (mass rho dp^2 at rho0 (1 + g cos (H - y) / c^2),
+    `incline_layer`), so at M = 0.1 it is 0.5 % heavier than a layer at rho0 and carries 0.5 %
+    more stress at the bed; its exact plug is 4.93 % faster (a twelvefold amplification, the
+    yielded layer being a third of the depth). Until 0.6.0 the reference was the rho0 film."""
+    g_along, g_normal = 9.81 * math.sin(THETA), 9.81 * math.cos(THETA)
+    H = 3 * DELTA
+    c = math.sqrt(g_normal * H) / 0.1
+    at_rho0 = film_regularised_profile(np.array([H]), H, RHO, g_along, K, N, TAU, B, CAP)[0]
+    layer = film_regularised_profile(np.array([H]), H, RHO, g_along, K, N, TAU, B, CAP,
+                                     compressibility=g_normal / c ** 2)[0]
+    assert layer / at_rho0 - 1 == pytest.approx(0.0493, abs=0.0005)
+
+
 def test_yielded_layer_plug_speed_at_steady_state(layers):
-    """The steady plug speed against the exact regularised one (what a consistent discretisation
-    of eq. 2 with B = 10 s converges to; it lies 4.04 % above the closed form). With the defaults
-    of 0.3.0 (the wall closure, the chord pair viscosity, eq. PV4) the layer flows at -4.7 % at
-    delta/dp = 2 and -3.8 % at 4 (benchmark, 3-6 s window; this window: about -4.6 and -3.5 %),
-    the error shrinking about as dp from delta/dp = 3 on; with the paper's reading it locks
-    (-81 % and -43 %: benchmarks/README.md, "yielded_layer.py"). Bound: 6 %, and smaller at 4."""
-    speed2, _, reg2 = layers[2]
-    speed4, _, reg4 = layers[4]
-    assert abs(speed2 / reg2 - 1) <= 0.06
-    assert abs(speed4 / reg4 - 1) <= 0.06
-    assert abs(speed4 / reg4 - 1) < abs(speed2 / reg2 - 1)      # the error shrinks with dp
+    """The steady plug speed against the exact regularised film of the set-up (what a
+    consistent discretisation of eq. 2 with B = 10 s converges to). With the case file's
+    density diffusion (eq. 9, k_R = 1) the plug is 9.2, 10.3, 8.3, 7.0 % slow at delta/dp = 2,
+    3, 4, 6 (benchmark, 3-6 s window); the paper's reading locks the layer (benchmarks/README.md,
+    "yielded_layer.py"). Bound: 12 %."""
+    for k in RUN_TIME:
+        speed, _, reg = layers[(k, 1.0)]
+        assert -0.12 <= speed / reg - 1 <= 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 21's target is not met at steady state: -4.7 % at "
-                   "delta/dp = 2, -3.8 % at 4 (benchmarks/README.md)")
+def test_without_density_diffusion_the_plug_is_within_the_target(layers):
+    """The viscous operator itself (the wall closure, the chord pair viscosity, eq. PV4): with
+    eq. 9 off the plug is within issue 21's targets, 3 % at delta/dp = 2 and 1 % at 4
+    (benchmark: +0.6 % and -0.3 %, and +0.2 % at 6). So the error of the runs with eq. 9 is the
+    density diffusion's (benchmarks/README.md, "The yielded layer's reference")."""
+    speed2, _, reg2 = layers[(2, 0.0)]
+    speed4, _, reg4 = layers[(4, 0.0)]
+    assert abs(speed2 / reg2 - 1) <= 0.03
+    assert abs(speed4 / reg4 - 1) <= 0.01
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21's target is not met with eq. 9 at steady "
+                   "state: -9.2 % at delta/dp = 2, -8.3 % at 4 (benchmarks/README.md)")
 def test_yielded_layer_plug_speed_target(layers):
-    """Issue 21's target: within 3 % at delta/dp = 2 and 1 % at delta/dp = 4 of the exact
-    regularised plug speed, at steady state. Not met (test above); strict, so that meeting it
-    shows."""
-    speed2, _, reg2 = layers[2]
-    speed4, _, reg4 = layers[4]
+    """Issue 21's target with the case file's defaults (eq. 9 on): within 3 % at delta/dp = 2
+    and 1 % at delta/dp = 4 of the exact regularised plug speed, at steady state. Not met
+    (tests above); strict, so that meeting it shows."""
+    speed2, _, reg2 = layers[(2, 1.0)]
+    speed4, _, reg4 = layers[(4, 1.0)]
     assert abs(speed2 / reg2 - 1) <= 0.03
     assert abs(speed4 / reg4 - 1) <= 0.01
