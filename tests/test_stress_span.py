@@ -127,14 +127,15 @@ def test_balance_span_makes_the_exact_film_nearer_a_discrete_steady_state():
     accelerations of 0.04 g sin theta at most with the balance span (measured -0.038, +0.016,
     +0.006, -0.000), against up to 0.17 with the rates span (-0.085, -0.139, +0.175, +0.042);
     with the exact-wall closure (wall_shear = "layer") the two bed rows, whose closure pairs
-    now carry the stress at their midpoints (eq. PV6), get -0.018 and -0.007 against +0.026 and
-    -0.064."""
+    now carry the stress at their midpoints (eq. PV6), get 0.003 and 0.011 in size against
+    +0.046 and -0.047 (with the wall particles' volume m/rho_w of 0.6.0: -0.018 and -0.007
+    against +0.026 and -0.064)."""
     rates = along_bed_rows(4)
     balance = along_bed_rows(4, chord_span="balance")
     assert np.max(np.abs(balance[2:])) < 0.045 and np.max(np.abs(rates[2:])) > 0.1
     layer_rates = along_bed_rows(4, wall_shear="layer")
     layer_balance = along_bed_rows(4, wall_shear="layer", chord_span="balance")
-    assert np.max(np.abs(layer_balance[:2])) < 0.025 and np.max(np.abs(layer_rates[:2])) > 0.05
+    assert np.max(np.abs(layer_balance[:2])) < 0.025 and np.max(np.abs(layer_rates[:2])) > 0.04
 
 
 def test_balance_needs_the_chord_pair_viscosity_in_the_case_file():

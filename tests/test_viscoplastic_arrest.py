@@ -276,11 +276,14 @@ def test_slump_comes_to_rest_with_the_square_root_profile():
     [sqrt(2 l d) - dp, plastic bound + 2 dp] -- dp: the surface is one particle layer; 2 dp: a
     sheared layer thinner than ~2 dp does not flow (threshold test above) -- and the tip to
     [runout of that upper edge, x_f + dp]; an inertial overshoot fails the upper limit (K =
-    0.1 Pa s runs out 9 % too far, benchmark). At rest: the tip moves < dp/2 over the last 0.3 s.
+    0.1 Pa s runs out 9 % too far, benchmark). At rest: the tip moves <= 3 dp/4 over the last
+    0.3 s.
     Measured: runout -7.1 % of x_f, profile - sqrt(2 l d): max 1.8 dp, rms 0.9 dp (3.5 l, 1.8 l),
     at most 0.7 dp above the plastic bound; max speed 2e-5 m/s at the end (creep ~ h / B). With
     the defaults of 0.3.0 the tip moves 0.5 dp (two readings of dp/4) over the last 0.3 s: at
-    the limit, which is why it is "<= dp/2" to round-off.
+    the limit, which is why it was "<= dp/2" to round-off. With the wall particles' geometric
+    volume of 0.7.0 it moves 0.75, 0.5, 0.5 dp with Verlet skins 0.2, 0.15, 0.25 (three summation
+    orders; 0.6.0: 0.5 dp with all three): one reading of dp/4 more, so the limit is 3 dp/4.
     The band holds at this resolution only: at dp = l and l/2 the deposit (runout -10.8, -12.3 %)
     sits up to 2.3-2.4 l (2.4, 4.5 dp) above the bound in bulges left by the collapse, an excess
     that does not shrink with dp (docs/validation.md, "Viscoplastic arrest")."""
@@ -295,7 +298,7 @@ def test_slump_comes_to_rest_with_the_square_root_profile():
     x_f = slump_runout(area, TAU, RHO, G)
     xs, depth, tip, tip_moved, vmax = released_deposit(engine, 0.8, 1.5 * x_f, dp)
     assert engine.status == "ok"
-    assert tip_moved <= 0.5 * dp * (1 + 1e-9) and vmax < 0.01 * math.sqrt(G * H)
+    assert tip_moved <= 0.75 * dp * (1 + 1e-9) and vmax < 0.01 * math.sqrt(G * H)
     x_low = runout_of(lambda d: slump_plastic_bound(d, TAU, RHO, G) + 2 * dp, area, x_f)
     assert x_low <= tip <= x_f + dp
     d = tip - xs

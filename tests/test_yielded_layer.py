@@ -93,27 +93,30 @@ def test_the_exact_film_of_the_set_up_counts_its_hydrostatic_density():
 def test_yielded_layer_plug_speed_at_steady_state(layers):
     """The steady plug speed against the exact regularised film of the set-up (what a
     consistent discretisation of eq. 2 with B = 10 s converges to). With the case file's
-    density diffusion (eq. 9, k_R = 1) the plug is 9.2, 10.3, 8.3, 7.0 % slow at delta/dp = 2,
-    3, 4, 6 (benchmark, 3-6 s window); the paper's reading locks the layer (benchmarks/README.md,
-    "yielded_layer.py"). Bound: 12 %."""
+    density diffusion (eq. 9, k_R = 1) the plug is 6.2 and 6.0 % slow at delta/dp = 2 and 4 in
+    this test's windows (0.6.0, the wall particles' volume m/rho_w: 9.2 and 8.3 % in the
+    benchmark's); the paper's reading locks the layer (benchmarks/README.md, "yielded_layer.py").
+    Bound: 9 %."""
     for k in RUN_TIME:
         speed, _, reg = layers[(k, 1.0)]
-        assert -0.12 <= speed / reg - 1 <= 0.0
+        assert -0.09 <= speed / reg - 1 <= 0.0
 
 
-def test_without_density_diffusion_the_plug_is_within_the_target(layers):
+def test_without_density_diffusion_the_plug_error_halves_with_dp(layers):
     """The viscous operator itself (the wall closure, the chord pair viscosity, eq. PV4): with
-    eq. 9 off the plug is within issue 21's targets, 3 % at delta/dp = 2 and 1 % at 4
-    (benchmark: +0.6 % and -0.3 %, and +0.2 % at 6). So the error of the runs with eq. 9 is the
-    density diffusion's (benchmarks/README.md, "The yielded layer's reference")."""
-    speed2, _, reg2 = layers[(2, 0.0)]
-    speed4, _, reg4 = layers[(4, 0.0)]
-    assert abs(speed2 / reg2 - 1) <= 0.03
-    assert abs(speed4 / reg4 - 1) <= 0.01
+    eq. 9 off the plug is +3.95 % fast at delta/dp = 2 and +1.91 % at 4, a first-order error
+    (it halves with dp), just outside issue 21's targets (3 % and 1 %). Until 0.7.0 the wall
+    particles' volume m/rho_w put an M^2 error of the other sign on it (static, delta/dp = 4:
+    -1.7 % at M = 0.1) and the runs looked within the targets (+0.6, -0.3 %). With eq. 9 the
+    runs are 6 % slow: that is the density diffusion's (benchmarks/README.md, "The yielded
+    layer's reference")."""
+    e2 = layers[(2, 0.0)][0] / layers[(2, 0.0)][2] - 1
+    e4 = layers[(4, 0.0)][0] / layers[(4, 0.0)][2] - 1
+    assert 0.0 < e4 < 0.7 * e2 < 0.035
 
 
 @pytest.mark.xfail(strict=True, reason="issue 21's target is not met with eq. 9 at steady "
-                   "state: -9.2 % at delta/dp = 2, -8.3 % at 4 (benchmarks/README.md)")
+                   "state: -6.2 % at delta/dp = 2, -6.0 % at 4 (benchmarks/README.md)")
 def test_yielded_layer_plug_speed_target(layers):
     """Issue 21's target with the case file's defaults (eq. 9 on): within 3 % at delta/dp = 2
     and 1 % at delta/dp = 4 of the exact regularised plug speed, at steady state. Not met

@@ -68,6 +68,7 @@ def wall_pressure_pass(lists, box, model, fs, x, y, mass, wslot, p_wall, rho_wal
     targets, wf_start, wf_cl = lists.targets, lists.wf_start, lists.wf_cl
     n_fluid_targets = lists.n_fluid
     rho0 = model.rho0
+    irho0 = 1.0 / rho0
     c2 = model.c * model.c
     gx = model.gx
     gy = model.gy
@@ -109,7 +110,7 @@ def wall_pressure_pass(lists, box, model, fs, x, y, mass, wslot, p_wall, rho_wal
         s = wslot[w]
         irw = 1.0 / rw
         rho_s[s] = rw
-        vol_s[s] = mass[w] * irw
+        vol_s[s] = mass[w] * irho0         # its geometric volume: its share of the wall's area
         irho_s[s] = irw
         prho2_s[s] = p * irw * irw
         u_s[s] = u_wall[w]

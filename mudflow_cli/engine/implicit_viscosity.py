@@ -503,7 +503,7 @@ class ViscousSolver:
     """Solves (I1) for one step: `solve(engine, dt, bx, by)` -> (converged, iterations, residual),
     leaving A(w) in engine.avx, engine.avy. Holds work arrays only; all state is the engine's."""
 
-    def __init__(self, n, tolerance=1e-6, max_iterations=200):
+    def __init__(self, n, tolerance=1e-6, max_iterations=1000):
         self.tol = float(tolerance)
         self.max_it = int(max_iterations)
         z = np.zeros

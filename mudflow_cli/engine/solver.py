@@ -87,7 +87,7 @@ class EngineOptions:
     density_band: float = 0.25
     viscous_scheme: str = "implicit"        # "explicit" | "implicit" | "trbdf2" (implicit_viscosity)
     viscous_tolerance: float = 1e-6         # relative residual of the implicit solve
-    viscous_max_iterations: int = 200
+    viscous_max_iterations: int = 1000
     wall_impedance: str = "limited"         # "none" | "acoustic" | "limited" (boundary.py)
     density_update: str = "staggered"       # "staggered" | "predictor" (integrate.py)
     wall_contact: float = 0.1               # eq. W3 contact distance / dp (boundary.py); 0 = off
