@@ -18,6 +18,8 @@ viscosity"; measured in benchmarks/README.md, "Sim 10 with the yielded-layer opt
   which has no pair viscosity.
 - numerics.viscous_normalisation, the viscous pair terms divided by the kernel's discrete second
   moment (eq. PV4): true with eqs. 4 and 6, false with eq. 5.
+- numerics.wall_moment (eq. WS5) is not an "auto" option either: false by default (the closure
+  of 0.3.0-0.7.0) and in PAPER_READING, so that the hash leaves it out at false.
 - numerics.chord_span is not an "auto" option: its default is "rates" (the rule of 0.3.0-0.5.3),
   listed in PAPER_READING so that the case hash leaves it out at that value and every earlier
   run keeps its id.
@@ -25,7 +27,7 @@ viscosity"; measured in benchmarks/README.md, "Sim 10 with the yielded-layer opt
 
 AUTO = "auto"
 PAPER_READING = {"wall_shear": "particles", "pair_viscosity": "harmonic",
-                 "viscous_normalisation": False, "chord_span": "rates"}
+                 "viscous_normalisation": False, "chord_span": "rates", "wall_moment": False}
 
 
 def resolved_wall_shear(value, boundary, pair_viscosity):

@@ -61,6 +61,7 @@ def engine_options(case, flume) -> EngineOptions:
         wall_contact=num.wall_contact, skin=num.neighbour_skin,
         density_filter=num.density_filter, density_filter_interval=num.density_filter_interval,
         wall_shear=num.wall_shear, pair_viscosity=num.pair_viscosity, chord_span=num.chord_span,
+        wall_moment=num.wall_moment,
         viscous_normalisation=num.viscous_normalisation)
 
 

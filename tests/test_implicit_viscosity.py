@@ -66,11 +66,12 @@ def test_operator_equals_the_explicit_viscous_term(momentum, wall):
 
 LEVERS = {"closure": dict(wall_shear="closure"), "linear": dict(wall_shear="linear"),
           "chord": dict(pair_viscosity="chord"), "normalised": dict(viscous_normalisation=True),
+          "moment": dict(wall_shear="closure", wall_moment=True),
           "all": dict(wall_shear="closure", pair_viscosity="chord", viscous_normalisation=True)}
 
 
 @pytest.mark.parametrize("momentum, lever", [(m, k) for m in ("morris", "cleary") for k in LEVERS]
-                         + [("stress", "closure"), ("stress", "linear")])
+                         + [("stress", "closure"), ("stress", "linear"), ("stress", "moment")])
 @pytest.mark.parametrize("wall", ["extrapolated", "adami"])
 def test_operator_equals_the_explicit_viscous_term_with_the_levers(momentum, lever, wall):
     """The wall closure (its drag is linear in the particle's own velocity: a part of Q), the

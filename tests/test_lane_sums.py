@@ -241,8 +241,9 @@ def test_pass1_is_its_lane_order_emulation_bit_for_bit(flowing):
     e._to_slots(x=x, y=y, u=u, v=v, rho=rho)
     e._wall_and_particle_terms(x, y, u, v, rho)
     n = e.n
-    # drho eta txx txy tyy support, and eta_wall d_wall lxx lxy lyx lyy gdot (not the default's)
-    got = [np.zeros(n) for _ in range(13)]
+    # drho eta txx txy tyy support, and eta_wall d_wall phi_wall lxx lxy lyx lyy gdot (not the
+    # default's)
+    got = [np.zeros(n) for _ in range(14)]
     near = [np.zeros_like(a) for a in e.near]
     rates.density_strain_pass(e.lists, e.box, e.model, e.slots, e.wall_slots, x, y, u, v, rho,
                               *near, *got)
@@ -279,7 +280,8 @@ def test_pass2_and_operator_are_their_lane_order_emulation_bit_for_bit(flowing):
     blocks = [np.zeros(n) for _ in range(6)]                          # qxx qxy qyy pxx pxy pyy
     rates.momentum_pass(e.lists, e.box, e.model, e.slots, e.wall_slots, x, y, e.us, e.vs,
                         e.mass, e.irho, e.prho2, e.support, e.eta, e.txx, e.txy, e.tyy,
-                        np.zeros(n), np.zeros(n), e.fslot, e.near, e._chord[1], viscous, *op,
+                        np.zeros(n), np.zeros(n), np.ones(n), e.fslot, e.near, e._chord[1],
+                        viscous, *op,
                         *blocks, ax, ay, np.zeros(n), np.zeros(n))
     fs, ws, nr, m = e.slots, e.wall_slots, e.near, e.model
     want_ax, want_ay, coef = np.zeros(n), np.zeros(n), np.zeros_like(op[0])

@@ -68,11 +68,13 @@ def test_layer_closure_is_poiseuille_for_a_newtonian_fluid_and_linear_without_dr
     assert wall_closure_viscosity(WALL_SHEAR_LAYER, 0.0, 4e-4, 0.0, G, *args) == 190.0
 
 
-def _couette(wall_shear, **kw):
-    """A Newtonian channel whose near-wall layers shear uniformly, u = G min(y, L - y)."""
+def _couette(wall_shear, shift=0.0, **kw):
+    """A Newtonian channel whose near-wall layers shear uniformly, u = G min(y, L - y); the
+    fluid lattice moved by `shift` dp towards the top wall (the walls stay)."""
     n, dp, rho0, nu, F = 20, 5e-5, 1000.0, 1e-6, 2e-4
     parts, L = channel(n, 12, dp, 4, rho0)
     nf = parts.n_fluid
+    parts.y[:nf] += shift * dp
     y = parts.y[:nf].copy()
     parts.u[:nf] = 0.1 * np.minimum(y, L - y)
     opts = newtonian_options(dp, 1.5, rho0, nu, 1e-3, F, 0.0, momentum="morris",
@@ -92,6 +94,25 @@ def test_linear_closure_keeps_couette_flow_exact_whatever_the_wall_velocity(wall
     printed rule brakes the first layer (test_engine_validation)."""
     ax, F, scale = _couette("linear", wall_velocity=wall_velocity)
     assert np.allclose(ax, F, rtol=0, atol=1e-9 * scale)
+
+
+def test_wall_moment_keeps_couette_flow_exact_at_any_distance_from_the_wall():
+    """Eq. WS5: with the bed row off its lattice place (the fluid lattice moved by 3 % of dp, so
+    nearer one wall and farther from the other) WS4's pairs no longer mirror the fluid pairs
+    and Couette flow feels a net force in the layers next to the walls; scaled by
+    phi_i = sum_f V F (zeta_f - zeta_i) / sum_j V F (1 + d_w/d_f) zeta_i, the layers are
+    force-free again (measured 7e-8 of the stress scale, the guard eps of r^2 / (r^2 + eps),
+    against 0.033), as on the lattice, where phi_i = 1 and WS5 changes nothing. Without eq. PV4,
+    whose factor 2 / (S_i + S_j) varies across the moved rows and WS5 does not count (with it:
+    0.0048 against 0.030)."""
+    plain = dict(wall_shear="linear", viscous_normalisation=False)
+    for shift in (0.03, -0.03):
+        ax, F, scale = _couette(shift=shift, wall_moment=True, **plain)
+        assert np.allclose(ax, F, rtol=0, atol=1e-6 * scale)
+        ax0, _, _ = _couette(shift=shift, **plain)
+        assert np.max(np.abs(ax0 - F)) > 0.02 * scale
+    on_lattice, _, scale = _couette(wall_moment=True, **plain)
+    assert np.allclose(on_lattice, _couette(**plain)[0], rtol=0, atol=1e-12 * scale)
 
 
 def test_quadratic_closure_is_exact_for_couette_with_the_linear_continuation():

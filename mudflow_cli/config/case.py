@@ -187,6 +187,10 @@ class NumericsSection(TomlModel):
         "pair in eq. PV2, from the particles' shear rates (rates) or from the momentum balance, "
         "which also puts the wall closure's pair stresses at the pairs' midpoints (balance, eqs. "
         "PV5, PV6)")
+    wall_moment: bool = Field(
+        False, description="scale the wall closure's pair weights so that a linear shear profile "
+        "gets no net viscous force whatever the particles' distance to the wall (eq. WS5; "
+        "false: the closure of 0.3.0-0.7.0); needs wall_shear = 'linear' or 'closure'")
     monaghan_strength: float = Field(
         0.5, gt=0, description="Monaghan-Kajtar K in units of g H (boundary = 'monaghan')")
     cfl: float = Field(0.2, gt=0, le=1, description="acoustic: dt <= cfl h / (c + |v|max)")
@@ -227,6 +231,10 @@ class NumericsSection(TomlModel):
             numerics_defaults.resolved_options(self.wall_shear, self.pair_viscosity,
                                                self.viscous_normalisation, self.momentum,
                                                self.boundary))
+        if self.wall_moment and self.wall_shear == "particles":
+            raise ValueError("wall_moment = true scales the wall closure's pairs (eq. WS5): it "
+                             "needs wall_shear = 'linear' or 'closure' (or 'auto', which is the "
+                             "closure on Morris walls beside the chord pair viscosity)")
         if self.chord_span == "balance" and self.pair_viscosity != "chord":
             raise ValueError("chord_span = 'balance' is the span of the chord pair viscosity: it "
                              "needs pair_viscosity = 'chord' (or 'auto', which picks the form the "

@@ -60,7 +60,7 @@ Model = namedtuple("Model", [
     "K", "n_index", "tau_c", "B", "eta_cap",
     "momentum", "correct_gradient",
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
-    "wall_shear", "wall_floor", "pair_viscosity", "normalise", "chord_span",
+    "wall_shear", "wall_floor", "pair_viscosity", "normalise", "chord_span", "wall_moment",
 ])
 Near = namedtuple("Near", ["ff_end", "ff_cl", "ff_f", "fw_end", "fw_cl", "fw_f", "ff_k"])
 Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "pxx", "pxy", "pyy"])
@@ -69,7 +69,7 @@ Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "p
 def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n_index, tau_c,
              B, eta_cap, momentum, correct_gradient, boundary, wall_mode, theta_max,
              mk_k_over_beta, impedance, wall_shear=0, wall_floor=0.0, pair_viscosity=0,
-             normalise=False, chord_span=0) -> Model:
+             normalise=False, chord_span=0, wall_moment=False) -> Model:
     """A `Model` with fixed Python types (float / int / bool), so every engine compiles to,
     and loads from Numba's cache, the same kernel signature."""
     f = float
@@ -77,7 +77,7 @@ def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n
                  f(alpha), f(beta), f(K), f(n_index), f(tau_c), f(B), f(eta_cap),
                  int(momentum), bool(correct_gradient), int(boundary), int(wall_mode),
                  f(theta_max), f(mk_k_over_beta), int(impedance), int(wall_shear), f(wall_floor),
-                 int(pair_viscosity), bool(normalise), int(chord_span))
+                 int(pair_viscosity), bool(normalise), int(chord_span), bool(wall_moment))
 
 
 def box_of(per_x, per_y, lx, ly) -> Box:

@@ -44,12 +44,15 @@ IMPEDANCE_NONE = 0         # wall pressure additions for an approaching particle
 IMPEDANCE_ACOUSTIC = 1     # rho c |v_n|
 IMPEDANCE_LIMITED = 2      # rho min(3 |v_n|, c) |v_n|
 FAR_WALL = 1e300           # "no wall line in front" in the nearest-wall search of pass 1
+MOMENT_FULL = 0.95        # eq. WS5 acts where the support is full, tr(M)/2 >= this
+MOMENT_RANGE = 2.0        # and its factor is clipped to [1/2, 2]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end, near_ff_cl,
                         near_ff_f, near_fw_end, near_fw_cl, near_fw_f, near_ff_k, drho, eta, txx,
-                        txy, tyy, support, eta_wall, d_wall, lxx_o, lxy_o, lyx_o, lyy_o, gdot_o):
+                        txy, tyy, support, eta_wall, d_wall, phi_wall, lxx_o, lxy_o, lyx_o, lyy_o,
+                        gdot_o):
     """Pass 1 over the fluid targets of `lists` (groups.py), the neighbours read from the padded
     slots `fs` / `ws` (groups.Slots, WallSlots: positions, velocities, densities, masses,
     volumes), the target from (x, y, u, v, rho). Writes the fields of groups.Near (the entries
@@ -74,7 +77,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     smallest d_f = n . r_i - off > 0 of its wall neighbours, lanes reduced in lane order) and
     writes d_wall = max(d_f, model.wall_floor) [m] and the closure viscosity eta_wall [Pa s] from
     the tangential velocity and the renormalised gradient; d_wall = 0 where there is none (and
-    everywhere with the wall particles' pairs, the default). (lxx_o, lxy_o, lyx_o, lyy_o) gets the
+    everywhere with the wall particles' pairs, the default); with model.wall_moment phi_wall,
+    eq. WS5's factor on the closure pairs (1 where it does not act). (lxx_o, lxy_o, lyx_o, lyy_o) gets the
     (renormalised) velocity gradient and gdot_o the shear rate, for the chord pair viscosity
     (momentum.chord_rate_lanes).
     """
@@ -97,6 +101,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     closure = morris_walls and model.wall_shear != WALL_SHEAR_PARTICLES
     wall_shear = model.wall_shear
     wall_floor = model.wall_floor
+    moment = closure and model.wall_moment
     gx = model.gx
     gy = model.gy
     ih, cf, _ = lane_factors(h)
@@ -116,6 +121,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
         mxx = vsplat(0.0)
         mxy = vsplat(0.0)
         myy = vsplat(0.0)
+        fmx = vsplat(0.0)                   # eq. WS5: sum_f V_f F r_if
+        fmy = vsplat(0.0)
         m = ff_start[t]                     # next slot of the packed entries
         for k in range(ff_start[t], ff_start[t + 1]):
             s0 = ff_cl[k] * LANES
@@ -149,6 +156,9 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             mxx = mxx - vf * dx * dx
             mxy = mxy - vf * dx * dy
             myy = myy - vf * dy * dy
+            if moment:
+                fmx = fmx + vf * dx
+                fmy = fmy + vf * dy
         near_ff_end[t] = m
         m = fw_start[t]
         dmin = vsplat(FAR_WALL)             # closure: the nearest wall line in front, per lane
@@ -234,7 +244,27 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
                     nx = vlane(nxm, ln)
                     ny = vlane(nym, ln)
             if df < FAR_WALL:
+                zi = df                      # the particle's own distance, before the floor
                 df = max(df, wall_floor)
+                phi = 1.0
+                if moment and support[i] >= MOMENT_FULL and zi > 0.0:
+                    # eq. WS5: the closure's pairs carry what a linear profile u = G zeta gives
+                    # the fluid pairs, sum_f V_f F (zeta_f - zeta_i) = -n . sum_f V_f F r_if
+                    f1 = -(nx * vsum(fmx) + ny * vsum(fmy))
+                    w1 = vsplat(0.0)
+                    for k in range(fw_start[t], near_fw_end[t]):
+                        s0 = near_fw_cl[k] * LANES
+                        wnx = vload(ws.nx, s0)
+                        wny = vload(ws.ny, s0)
+                        dfv = wnx * xi + wny * yi - vload(ws.off, s0)
+                        dfv = vselect(dfv > df, dfv, vsplat(df))
+                        # WS4's weight of the pair times u_i = G zeta_i
+                        w1 = w1 + vload(ws.vol, s0) * vload(near_fw_f, k * LANES) * (
+                            1.0 + vload(ws.dw, s0) / dfv) * zi
+                    w = vsum(w1)
+                    if w < 0.0 and f1 < 0.0:
+                        phi = min(max(f1 / w, 1.0 / MOMENT_RANGE), MOMENT_RANGE)
+                phi_wall[i] = phi
                 un = ui * nx + vi * ny
                 utx = ui - un * nx
                 uty = vi - un * ny
@@ -251,6 +281,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             else:
                 eta_wall[i] = 0.0
                 d_wall[i] = 0.0
+                phi_wall[i] = 1.0
         if momentum == STRESS:
             txx[i] = e * (gxx - gyy)          # 2 eta D'_xx
             txy[i] = e * (gxy + gyx)          # 2 eta D'_xy
@@ -348,8 +379,8 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, support, eta, txx,
-                  txy, tyy, eta_wall, d_wall, fslot, near, pair_eta, viscous, ff_coef, fw_coef,
-                  qxx, qxy, qyy, pxx, pxy, pyy, ax, ay, avx, avy):
+                  txy, tyy, eta_wall, d_wall, phi_wall, fslot, near, pair_eta, viscous, ff_coef,
+                  fw_coef, qxx, qxy, qyy, pxx, pxy, pyy, ax, ay, avx, avy):
     """Pass 2 over the entries of `near` (groups.Near, written by pass 1) of each fluid target of
     `lists`: total acceleration (ax, ay) of each fluid particle, the neighbours read from the
     padded slots `fs` (x, y, u, v, mass, irho, prho2, eta, tau) and `ws` (x, y, mass, wall lines,
@@ -361,8 +392,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a fluid particle approaching the wall
     to its pressure (boundary.py, eq. W2). With the wall shear-stress closure (model.wall_shear)
     the viscous pairs of a fluid particle with its wall particles are replaced by the closure
-    pairs of eq. WS4 (viscosity eta_wall, distance d_wall of pass 1; tangential velocity only),
-    for every momentum form; pressure, eq. 8 and the impedance stay as they are. With
+    pairs of eq. WS4 (viscosity eta_wall, distance d_wall of pass 1; tangential velocity only;
+    with model.wall_moment each scaled by pass 1's phi_wall, eq. WS5), for every momentum form; pressure, eq. 8 and the impedance stay as they are. With
     model.pair_viscosity = PAIR_CHORD (eqs. 4, 6) a fluid pair's viscosity is its own (eqs.
     PV1-PV3), read from pair_eta at the entry's list entry near.ff_k (pair_viscosity_pass), and
     with model.normalise every viscous pair term is divided by the mean kernel moment of its two
@@ -389,6 +420,7 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     chord = model.pair_viscosity == PAIR_CHORD and momentum != STRESS
     normalise = model.normalise
     balance = model.chord_span == SPAN_BALANCE
+    moment = closure and model.wall_moment
     artificial = alpha > 0.0 or beta > 0.0
     ih = 1.0 / h
     eps = 0.01 * h * h          # eq. 8, where 1/r^2 is singular
@@ -545,6 +577,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                     dwv = vload(ws.dw, s0)
                     s = coefficient_lanes(False, mv, ewi, vsplat(ewi), iri, vsplat(irho0), f,
                                           r2, eps_visc) * (1.0 + dwv / dfv)
+                    if moment:              # eq. WS5
+                        s = s * phi_wall[i]
                     if balance and ewi > 0.0:
                         # eq. PV6: the pair carries the stress at its midpoint, (d_f - d_w)/2
                         # from the wall line, tau_w + rho (a_visc . t) (d_f - d_w)/2

@@ -97,6 +97,7 @@ class EngineOptions:
     pair_viscosity: str = numerics_defaults.AUTO   # "harmonic" | "chord" (PV1-PV3) | "auto"
     chord_span: str = "rates"      # PV2's stress span: "rates" | "balance" (eqs. PV5, PV6)
     viscous_normalisation: bool | str = numerics_defaults.AUTO   # eq. PV4; "auto"
+    wall_moment: bool = False      # eq. WS5: the closure's pairs scaled to the fluid's moment
 
 
 @dataclass
@@ -227,7 +228,7 @@ class Engine:
             mk_k_over_beta=o.mk_strength / o.mk_beta, impedance=WALL_IMPEDANCE[o.wall_impedance],
             wall_shear=self.wall_shear, wall_floor=WALL_SHEAR_FLOOR * o.dp,
             pair_viscosity=PAIR_VISCOSITY[pair_viscosity],
-            normalise=normalise, chord_span=CHORD_SPAN[chord_span])
+            normalise=normalise, chord_span=CHORD_SPAN[chord_span], wall_moment=o.wall_moment)
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._buffers = {}                           # work buffers (`_buffer`), not state
@@ -435,10 +436,11 @@ class Engine:
         t1 = time.perf_counter()
         lists, near = self.lists, self._near
         eta_wall, d_wall = self._buffer("eta_wall", self.n), self._buffer("d_wall", self.n)
+        phi_wall = self._buffer("phi_wall", self.n)
         grad = [self._buffer(name, self.n) for name in ("lxx", "lxy", "lyx", "lyy", "gdot")]
         rates.density_strain_pass(lists, self.box, self.model, self.slots, self.wall_slots, x, y,
                                   u, v, rho, *near, self.drho, self.eta, self.txx, self.txy,
-                                  self.tyy, self.support, eta_wall, d_wall, *grad)
+                                  self.tyy, self.support, eta_wall, d_wall, phi_wall, *grad)
         if self.chord_pairs:                # eqs. PV1-PV3 read the neighbours' L and gdot
             self._to_slots(**dict(zip(("lxx", "lxy", "lyx", "lyy", "gdot"), grad)))
             if self.model.chord_span == momentum.SPAN_BALANCE:   # eq. PV5: last step's A(w)
@@ -467,7 +469,7 @@ class Engine:
                                       self.fslot, self.near, rev, pair_eta)
         rates.momentum_pass(lists, self.box, self.model, self.slots, self.wall_slots, x, y, u, v,
                             self.mass, self.irho, self.prho2, self.support, self.eta, self.txx,
-                            self.txy, self.tyy, eta_wall, d_wall, self.fslot, self.near,
+                            self.txy, self.tyy, eta_wall, d_wall, phi_wall, self.fslot, self.near,
                             pair_eta, not self.implicit, *self._pair_op,
                             self.qxx, self.qxy, self.qyy, self.pxx, self.pxy, self.pyy, self.ax,
                             self.ay, self.avx, self.avy)
