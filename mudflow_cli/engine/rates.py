@@ -78,8 +78,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     writes d_wall = max(d_f, model.wall_floor) [m] and the closure viscosity eta_wall [Pa s] from
     the tangential velocity and the renormalised gradient; d_wall = 0 where there is none (and
     everywhere with the wall particles' pairs, the default); with model.wall_moment phi_wall,
-    eq. WS5's factor on the closure pairs (1 where it does not act). (lxx_o, lxy_o, lyx_o, lyy_o) gets the
-    (renormalised) velocity gradient and gdot_o the shear rate, for the chord pair viscosity
+    eq. WS5's factor on the closure pairs (1 where it does not act). (lxx_o, lxy_o, lyx_o,
+    lyy_o) gets the (renormalised) velocity gradient and gdot_o the shear rate, for the chord pair viscosity
     (momentum.chord_rate_lanes).
     """
     ff_start, ff_cl, fw_start, fw_cl = lists.ff_start, lists.ff_cl, lists.fw_start, lists.fw_cl
@@ -393,7 +393,8 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     to its pressure (boundary.py, eq. W2). With the wall shear-stress closure (model.wall_shear)
     the viscous pairs of a fluid particle with its wall particles are replaced by the closure
     pairs of eq. WS4 (viscosity eta_wall, distance d_wall of pass 1; tangential velocity only;
-    with model.wall_moment each scaled by pass 1's phi_wall, eq. WS5), for every momentum form; pressure, eq. 8 and the impedance stay as they are. With
+    with model.wall_moment each scaled by pass 1's phi_wall, eq. WS5), for every momentum
+    form; pressure, eq. 8 and the impedance stay as they are. With
     model.pair_viscosity = PAIR_CHORD (eqs. 4, 6) a fluid pair's viscosity is its own (eqs.
     PV1-PV3), read from pair_eta at the entry's list entry near.ff_k (pair_viscosity_pass), and
     with model.normalise every viscous pair term is divided by the mean kernel moment of its two
