@@ -79,7 +79,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     the tangential velocity and the renormalised gradient; d_wall = 0 where there is none (and
     everywhere with the wall particles' pairs, the default); with model.wall_moment phi_wall,
     eq. WS5's factor on the closure pairs (1 where it does not act). (lxx_o, lxy_o, lyx_o,
-    lyy_o) gets the (renormalised) velocity gradient and gdot_o the shear rate, for the chord pair viscosity
+    lyy_o) gets the (renormalised) velocity gradient and gdot_o the shear rate, for the chord
+    pair viscosity
     (momentum.chord_rate_lanes).
     """
     ff_start, ff_cl, fw_start, fw_cl = lists.ff_start, lists.ff_cl, lists.fw_start, lists.fw_cl
