@@ -20,6 +20,7 @@ viscosity"; measured in benchmarks/README.md, "Sim 10 with the yielded-layer opt
   moment (eq. PV4): true with eqs. 4 and 6, false with eq. 5.
 - numerics.wall_moment (eq. WS5) is not an "auto" option either: false by default (the closure
   of 0.3.0-0.7.0) and in PAPER_READING, so that the hash leaves it out at false.
+- numerics.rusanov_gradient (eq. R1) likewise: false (0.1.0-0.8.0) is in PAPER_READING.
 - numerics.chord_span is not an "auto" option: its default is "rates" (the rule of 0.3.0-0.5.3),
   listed in PAPER_READING so that the case hash leaves it out at that value and every earlier
   run keeps its id.
@@ -27,7 +28,8 @@ viscosity"; measured in benchmarks/README.md, "Sim 10 with the yielded-layer opt
 
 AUTO = "auto"
 PAPER_READING = {"wall_shear": "particles", "pair_viscosity": "harmonic",
-                 "viscous_normalisation": False, "chord_span": "rates", "wall_moment": False}
+                 "viscous_normalisation": False, "chord_span": "rates", "wall_moment": False,
+                 "rusanov_gradient": False}
 
 
 def resolved_wall_shear(value, boundary, pair_viscosity):

@@ -54,6 +54,7 @@ def full() -> dict:
         wall_shear="particles",          # the only value with boundary = "monaghan"
         pair_viscosity="chord", viscous_normalisation=True, chord_span="balance",
         wall_moment=False,               # true needs the closure, which Monaghan walls have not
+        rusanov_gradient=False,          # true needs rusanov_hydrostatic, false here
     )
     raw["run"] = {"end_time": 4.0, "stop_after_last_arrival": 0.0, "threads": 2,
                   "checkpoint_interval": 60.0}
@@ -418,7 +419,8 @@ def test_hash_is_the_sha256_of_the_canonical_toml_with_default_threads():
     # keys existed stay
     expected_text = case_to_toml(validate_case(minimal(), SRC))
     for line in ("checkpoint_interval = 300.0", "neighbour_skin = 0.2", 'density_filter = "none"',
-                 "density_filter_interval = 30", 'chord_span = "rates"', "wall_moment = false"):
+                 "density_filter_interval = 30", 'chord_span = "rates"', "wall_moment = false",
+                 "rusanov_gradient = false"):
         assert line + "\n" in expected_text
         expected_text = expected_text.replace(line + "\n", "")
     assert "checkpoint_interval" not in expected_text and "neighbour_skin" not in expected_text
@@ -443,7 +445,7 @@ def test_the_papers_reading_of_the_viscous_options_keeps_the_hash_of_runs_before
     text = case_to_toml(paper)
     for line in ('wall_shear = "particles"', 'pair_viscosity = "harmonic"',
                  "viscous_normalisation = false", 'chord_span = "rates"', "wall_moment = false",
-                 "checkpoint_interval = 300.0",
+                 "rusanov_gradient = false", "checkpoint_interval = 300.0",
                  "neighbour_skin = 0.2", 'density_filter = "none"', "density_filter_interval = 30"):
         assert line + "\n" in text
         text = text.replace(line + "\n", "")
@@ -463,6 +465,20 @@ def test_wall_moment_needs_the_closure_and_is_hashed_only_when_on():
     lines = errors_of(with_(minimal(), numerics__wall_moment=True,
                             numerics__wall_shear="particles"))
     assert len(lines) == 1 and "wall_moment" in lines[0] and "closure" in lines[0]
+
+
+def test_rusanov_gradient_needs_the_hydrostatic_discount_and_is_hashed_only_when_on():
+    """numerics.rusanov_gradient (eq. R1) replaces the hydrostatic density difference eq. 9
+    discounts: refused with rusanov_hydrostatic = false (one line naming both keys); false, the
+    value of every earlier run, is left out of the run id, true is not."""
+    on = validate_case(with_(minimal(), numerics__rusanov_gradient=True), SRC)
+    assert on.numerics.rusanov_gradient is True
+    assert case_sha256(on) != case_sha256(validate_case(minimal(), SRC))
+    assert case_sha256(validate_case(with_(minimal(), numerics__rusanov_gradient=False), SRC)) \
+        == case_sha256(validate_case(minimal(), SRC))
+    lines = errors_of(with_(minimal(), numerics__rusanov_gradient=True,
+                            numerics__rusanov_hydrostatic=False))
+    assert len(lines) == 1 and "rusanov_gradient" in lines[0] and "rusanov_hydrostatic" in lines[0]
 
 
 def test_a_resolved_case_takes_overrides_of_the_forms_its_options_depend_on():

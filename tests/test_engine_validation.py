@@ -10,8 +10,8 @@ import pytest
 
 from mudflow_cli.engine import Engine, EngineOptions
 from mudflow_cli.numerics_defaults import PAPER_READING
-from sph_cases import (channel, hb_ideal_profile, hb_regularised_profile, newtonian_options,
-                       poiseuille_series, tank)
+from sph_cases import (channel, hb_ideal_profile, hb_regularised_profile, incline_layer,
+                       newtonian_options, poiseuille_series, tank)
 
 
 def advance_to(engine, t_end):
@@ -99,16 +99,17 @@ def test_morris1997_walls_reproduce_uniform_shear_exactly():
 
 # -- hydrostatic column --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("diffusion", ["rusanov", "none"])
+@pytest.mark.parametrize("diffusion", ["rusanov", "rusanov-gradient", "none"])
 def test_hydrostatic_column_holds(diffusion):
     rho0, g, dp, M = 1000.0, 9.81, 0.005, 0.1
     nw, nh = 20, 20
     H = nh * dp
     c = math.sqrt(g * H) / M
     parts, W, H = tank(nw, nh, dp, 3, rho0, c, g)
-    nu = 1e-3 if diffusion == "rusanov" else 1e-2        # eq. 3 alone needs some viscosity
+    nu = 1e-2 if diffusion == "none" else 1e-3           # eq. 3 alone needs some viscosity
     opts = newtonian_options(dp, 1.5, rho0, nu, c, 0.0, -g, momentum="morris",
-                             rusanov_coefficient=1.0 if diffusion == "rusanov" else 0.0,
+                             rusanov_coefficient=0.0 if diffusion == "none" else 1.0,
+                             rusanov_gradient=diffusion == "rusanov-gradient",
                              leak_box=(-0.5 * dp, W + 0.5 * dp, -0.5 * dp))
     engine = Engine(parts, opts)
     advance_to(engine, 1.0)                               # ~ 30 acoustic crossings
@@ -116,7 +117,7 @@ def test_hydrostatic_column_holds(diffusion):
     y = engine.y[:nf]
     p = engine.pressure()
     err = np.abs(p - rho0 * g * (H - y)) / (rho0 * g * H)
-    if diffusion == "rusanov":
+    if diffusion != "none":
         assert err.max() <= 0.03
     else:
         assert np.sqrt(np.mean(err ** 2)) <= 0.03 and err.max() <= 0.05
@@ -126,6 +127,61 @@ def test_hydrostatic_column_holds(diffusion):
     assert y.min() > 0.0 and engine.x[:nf].min() > 0.0 and engine.x[:nf].max() < W
     assert engine.status == "ok"
     assert engine.wall_contacts == 0          # eq. W3 never acts where the wall pressure holds
+
+
+def test_the_gradient_reference_leaves_any_linear_density_field_undiffused():
+    """Eq. R1. A patch of 12 x 4 particles, free on every side, at rest, with a linear
+    density field whose gradient is not gravity's: after one force evaluation (which
+    computes the renormalised gradient M^-1 sum_j V_j (rho_j - rho_i) F r_ij, exact for a linear
+    field wherever the kernel is cut) eq. 9 with the gradient reference leaves every density
+    unchanged to round-off, at the edges and corners too; with the hydrostatic reference
+    (rho0 g / c^2) it diffuses the same field there."""
+    from mudflow_cli.engine import ParticleArrays
+    from sph_cases import lattice
+    rho0, g, dp, c, cols = 1000.0, 9.81, 0.01, 10.0, 12
+    x, y = lattice(cols, 4, dp)
+    n = x.size
+    grad = np.array([0.02, -0.05]) * rho0 / dp          # 2 % and 5 % of rho0 per spacing
+    rho = rho0 + grad[0] * (x - x.mean()) + grad[1] * (y - y.mean())
+    zeros = np.zeros(n)
+    drho = {}
+    for local in (True, False):
+        parts = ParticleArrays(x=x, y=y, u=zeros.copy(), v=zeros.copy(), rho=rho.copy(),
+                               mass=rho * dp * dp, n_fluid=n, wall_nx=zeros.copy(),
+                               wall_ny=zeros.copy(), wall_off=zeros.copy())
+        engine = Engine(parts, newtonian_options(dp, 1.5, rho0, 1e-3, c, 0.0, -g,
+                                                 rusanov_coefficient=1.0, rusanov_gradient=local))
+        e = engine
+        e._forces(e.x, e.y, e.u, e.v, e.rho)
+        drho[local] = e.input_order(e.drho)
+        if local:
+            assert np.allclose(e.input_order(e.grad_rho_x), grad[0], rtol=1e-12, atol=0)
+            assert np.allclose(e.input_order(e.grad_rho_y), grad[1], rtol=1e-12, atol=0)
+    scale = rho0 * c / dp                                  # the flux of a unit density jump
+    assert np.abs(drho[True]).max() < 1e-12 * scale
+    assert np.abs(drho[False]).max() > 1e-4 * scale
+
+
+@pytest.mark.parametrize("rows", [6, 24])
+def test_the_wall_holds_the_bed_row_as_the_fluid_holds_the_rows_above(rows):
+    """Eq. W4. A hydrostatic layer at rest on Morris walls (periodic along the bed, masses
+    rho dp^2, M = 0.1), before it moves: the bed row's net vertical acceleration is the row
+    above's to 0.005 g, at 6 rows and at 24. The wall particle's pressure pair counts its mass at
+    its extrapolated density, m_w rho_w / rho0; with m_w = rho0 dp^2 (before 0.8.0) its m / rho^2
+    fell short of the fluid's by p_w / (rho0 c^2), a pressure-sized term against a
+    gravity-sized one, and the bed row lacked 0.057 g at 6 rows and 0.20 g at 24: M^2 H / dp,
+    an error that grows as dp shrinks."""
+    rho0, g, dp, M, cols = 1410.0, 9.81, 0.002, 0.1, 12
+    c = math.sqrt(g * rows * dp) / M
+    parts, H = incline_layer(rows, cols, dp, 4, rho0, c, g)
+    engine = Engine(parts, newtonian_options(dp, 1.5, rho0, 1e-3, c, 0.0, -g,
+                                             momentum="morris", rusanov_coefficient=1.0,
+                                             periodic_x=(0.0, cols * dp)))
+    nf = engine.nf
+    row = np.floor(engine.input_order(engine.y)[:nf] / dp).astype(int)
+    ay = np.bincount(row, engine.input_order(engine.ay)[:nf]) / np.bincount(row) / g
+    assert abs(ay[0] - ay[1]) < 0.005
+    assert abs(ay[1]) < 0.05                  # the interior: the lattice's own ~1-2 % of g
 
 
 # -- Herschel–Bulkley plane Poiseuille with a plug -------------------------------------------------

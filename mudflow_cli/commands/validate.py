@@ -119,7 +119,10 @@ def case_summary(case: CaseConfig) -> str:
     density = "eq. 3"
     if n.density_diffusion == "rusanov":
         density = "eq. 9 (Rusanov x %g%s)" % (
-            n.rusanov_coefficient, ", hydrostatic part discounted" if n.rusanov_hydrostatic else "")
+            n.rusanov_coefficient, (", local density gradient discounted (eq. R1)"
+                                    if n.rusanov_hydrostatic and n.rusanov_gradient else
+                                    ", hydrostatic part discounted" if n.rusanov_hydrostatic
+                                    else ""))
     av = n.artificial_viscosity
     art = "off" if av.alpha == 0 and av.beta == 0 else f"alpha = {av.alpha:g}, beta = {av.beta:g} (eq. 8)"
     if n.boundary == "morris":

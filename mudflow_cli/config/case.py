@@ -160,6 +160,10 @@ class NumericsSection(TomlModel):
     rusanov_coefficient: float = Field(1.0, ge=0, description="multiplies the diffusive term of eq. 9")
     rusanov_hydrostatic: bool = Field(
         True, description="eq. 9 acts on the non-hydrostatic density only (false: as printed)")
+    rusanov_gradient: bool = Field(
+        False, description="eq. 9 discounts the local renormalised density gradient of the last "
+        "step instead of the hydrostatic one (eq. R1; false: rho0 g / c^2); needs "
+        "rusanov_hydrostatic")
     gradient_correction: bool = Field(
         True, description="renormalised velocity gradient for the shear rate of eq. 2")
     artificial_viscosity: ArtificialViscosity = Field(default_factory=ArtificialViscosity)
@@ -231,6 +235,10 @@ class NumericsSection(TomlModel):
             numerics_defaults.resolved_options(self.wall_shear, self.pair_viscosity,
                                                self.viscous_normalisation, self.momentum,
                                                self.boundary))
+        if self.rusanov_gradient and not self.rusanov_hydrostatic:
+            raise ValueError("rusanov_gradient = true replaces the hydrostatic density difference "
+                             "eq. 9 discounts by the local one (eq. R1): it needs "
+                             "rusanov_hydrostatic = true")
         if self.wall_moment and self.wall_shear == "particles":
             raise ValueError("wall_moment = true scales the wall closure's pairs (eq. WS5): it "
                              "needs wall_shear = 'linear' or 'closure' (or 'auto', which is the "

@@ -12,7 +12,9 @@ positional arguments (where order bugs hide).
   1/rho, p/rho^2, viscosity [Pa s], deviatoric stress (eq. 5) [Pa], the implicit solve's
   iterate w [m/s], and for the chord pair viscosity and the viscous normalisation (eqs. PV1-PV4)
   the renormalised velocity gradient L [1/s], the shear rate [1/s] and tr(M)/2 of pass 1, and
-  for eqs. PV5 and PV6 the viscous acceleration of the last step [m/s^2]. Refreshed from the
+  for eqs. PV5 and PV6 the viscous acceleration of the last step [m/s^2], and for eq. 9's
+  gradient reference (eq. R1) the renormalised density gradient of the last force evaluation
+  [kg/m^4]. Refreshed from the
   particle arrays by `Engine` before each loop that reads them (fillers: far away, zero mass
   and volume).
 - `WallSlots`: the same per padded wall slot: position, mass, wall line (n, off) and the wall
@@ -23,7 +25,7 @@ positional arguments (where order bugs hide).
   wall line n . r = off (n the unit normal into the fluid, zeros for fluid), and what the wall
   pass writes: its pressure [Pa], density [kg/m^3] and the "adami" mirrored velocity [m/s].
 - `Model`: the scalars of the equations (SI units): the kernel (h), eq. 7 (c, rho0), gravity,
-  eq. 9 (Rusanov coefficient, rho0 g / c^2), eq. 8 (alpha, beta), eq. 2 (K, n, tau_c, B, the
+  eq. 9 (Rusanov coefficient, rho0 g / c^2, the gradient reference switch of eq. R1), eq. 8 (alpha, beta), eq. 2 (K, n, tau_c, B, the
   cap), the momentum form (momentum.STRESS | CLEARY | MORRIS), the walls (rates.BOUNDARY_*,
   boundary.WALL_*, theta_max of eq. 10, Monaghan–Kajtar K/beta, the wall impedance of eq. W2,
   the wall shear treatment boundary.WALL_SHEAR_* and its distance floor [m], eq. WS1), the
@@ -50,7 +52,7 @@ Box = namedtuple("Box", ["per_x", "per_y", "lx", "ly"])
 Walls = namedtuple("Walls", ["kind", "nx", "ny", "off", "p", "rho", "u", "v"])
 Slots = namedtuple("Slots", ["x", "y", "u", "v", "rho", "mass", "vol", "irho", "prho2", "eta", "txx",
                              "txy", "tyy", "wx", "wy", "lxx", "lxy", "lyx", "lyy", "gdot", "supp",
-                             "avx", "avy"])
+                             "avx", "avy", "grx", "gry"])
 WallSlots = namedtuple("WallSlots", ["x", "y", "mass", "nx", "ny", "off", "dw", "rho", "vol", "irho",
                                      "prho2", "u", "v"])
 Model = namedtuple("Model", [
@@ -61,6 +63,7 @@ Model = namedtuple("Model", [
     "momentum", "correct_gradient",
     "boundary", "wall_mode", "theta_max", "mk_k_over_beta", "impedance",
     "wall_shear", "wall_floor", "pair_viscosity", "normalise", "chord_span", "wall_moment",
+    "rusanov_gradient",
 ])
 Near = namedtuple("Near", ["ff_end", "ff_cl", "ff_f", "fw_end", "fw_cl", "fw_f", "ff_k"])
 Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "pxx", "pxy", "pyy"])
@@ -69,7 +72,7 @@ Operator = namedtuple("Operator", ["ff_coef", "fw_coef", "qxx", "qxy", "qyy", "p
 def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n_index, tau_c,
              B, eta_cap, momentum, correct_gradient, boundary, wall_mode, theta_max,
              mk_k_over_beta, impedance, wall_shear=0, wall_floor=0.0, pair_viscosity=0,
-             normalise=False, chord_span=0, wall_moment=False) -> Model:
+             normalise=False, chord_span=0, wall_moment=False, rusanov_gradient=False) -> Model:
     """A `Model` with fixed Python types (float / int / bool), so every engine compiles to,
     and loads from Numba's cache, the same kernel signature."""
     f = float
@@ -77,7 +80,8 @@ def model_of(*, h, c, rho0, gx, gy, rusanov, hydro_x, hydro_y, alpha, beta, K, n
                  f(alpha), f(beta), f(K), f(n_index), f(tau_c), f(B), f(eta_cap),
                  int(momentum), bool(correct_gradient), int(boundary), int(wall_mode),
                  f(theta_max), f(mk_k_over_beta), int(impedance), int(wall_shear), f(wall_floor),
-                 int(pair_viscosity), bool(normalise), int(chord_span), bool(wall_moment))
+                 int(pair_viscosity), bool(normalise), int(chord_span), bool(wall_moment),
+                 bool(rusanov_gradient))
 
 
 def box_of(per_x, per_y, lx, ly) -> Box:

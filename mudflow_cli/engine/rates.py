@@ -52,7 +52,7 @@ MOMENT_RANGE = 2.0        # and its factor is clipped to [1/2, 2]
 def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end, near_ff_cl,
                         near_ff_f, near_fw_end, near_fw_cl, near_fw_f, near_ff_k, drho, eta, txx,
                         txy, tyy, support, eta_wall, d_wall, phi_wall, lxx_o, lxy_o, lyx_o, lyy_o,
-                        gdot_o):
+                        gdot_o, grx, gry):
     """Pass 1 over the fluid targets of `lists` (groups.py), the neighbours read from the padded
     slots `fs` / `ws` (groups.Slots, WallSlots: positions, velocities, densities, masses,
     volumes), the target from (x, y, u, v, rho). Writes the fields of groups.Near (the entries
@@ -67,6 +67,11 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     velocity of eq. 10 (boundary.wall_theta_lanes; "adami": the mirrored average ws.u, ws.v);
     Monaghan–Kajtar boundary particles take no part (packed only, for pass 2).
     (model.hydro_x, model.hydro_y) = rho0 g / c^2 (zero for eq. 9 as printed), see continuity.py.
+    With model.rusanov_gradient (eq. R1) eq. 9 discounts instead the pair's mean local density
+    gradient, (grad rho_i + grad rho_j)/2 . r_ij (a wall pair: grad rho_i . r_ij), read from the
+    slots fs.grx, fs.gry (the last evaluation's) and from (grx[i], gry[i]), which it then
+    overwrites with this evaluation's renormalised gradient M^-1 sum_j V_j (rho_j - rho_i) F r_ij
+    (fluid and Morris wall neighbours; rho0 g / c^2 where det M <= 0.05).
     With model.correct_gradient the velocity gradient is renormalised, L <- L M^-1 with
     M = -sum_j V_j r_ij (x) grad_i W_ij (Bonet & Lok 1999), exact for any linear velocity field
     even where the kernel is truncated (free surface); left uncorrected where det M <= 0.05
@@ -103,6 +108,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     wall_shear = model.wall_shear
     wall_floor = model.wall_floor
     moment = closure and model.wall_moment
+    local = rusanov_coef > 0.0 and model.rusanov_gradient     # eq. R1
     gx = model.gx
     gy = model.gy
     ih, cf, _ = lane_factors(h)
@@ -114,6 +120,13 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
         ui = u[i]
         vi = v[i]
         rhoi = rho[i]
+        gri_x = hydro_x                     # eq. 9's discounted gradient: rho0 g / c^2 ...
+        gri_y = hydro_y
+        if local:                           # ... or (eq. R1) the last evaluation's local one
+            gri_x = grx[i]
+            gri_y = gry[i]
+        sgx = vsplat(0.0)                   # eq. R1: sum_j V_j (rho_j - rho_i) F r_ij
+        sgy = vsplat(0.0)
         d = vsplat(0.0)
         lxx = vsplat(0.0)
         lxy = vsplat(0.0)
@@ -145,8 +158,17 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             vvj = vload(fs.v, s0)
             d = d + continuity_pair(mj, ui - uj, vi - vvj, dx, dy, f)      # eq. 3
             if rusanov_coef > 0.0:                                         # eq. 9
-                d = d + rusanov_coef * rusanov_pair(vj, rhoi, vload(fs.rho, s0), c, r, f,
-                                                    hydro_x * dx + hydro_y * dy)
+                rhoj = vload(fs.rho, s0)
+                if local:                                                  # eq. R1
+                    hyd = 0.5 * ((gri_x + vload(fs.grx, s0)) * dx
+                                 + (gri_y + vload(fs.gry, s0)) * dy)
+                else:
+                    hyd = gri_x * dx + gri_y * dy
+                d = d + rusanov_coef * rusanov_pair(vj, rhoi, rhoj, c, r, f, hyd)
+                if local:
+                    vdr = vj * f * (rhoj - rhoi)
+                    sgx = sgx + vdr * dx
+                    sgy = sgy + vdr * dy
             vf = vj * f
             dux = uj - ui
             duy = vvj - vi
@@ -181,8 +203,13 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             vj = vload(ws.vol, s0)
             d = d + continuity_pair(mj, ui, vi, dx, dy, f)   # continuity: the wall at rest
             if rusanov_coef > 0.0:
-                d = d + rusanov_coef * rusanov_pair(vj, rhoi, vload(ws.rho, s0), c, r, f,
-                                                    hydro_x * dx + hydro_y * dy)
+                rhoj = vload(ws.rho, s0)
+                d = d + rusanov_coef * rusanov_pair(vj, rhoi, rhoj, c, r, f,
+                                                    gri_x * dx + gri_y * dy)
+                if local:
+                    vdr = vj * f * (rhoj - rhoi)
+                    sgx = sgx + vdr * dx
+                    sgy = sgy + vdr * dy
             if wall_mode == WALL_ADAMI:
                 dux = vload(ws.u, s0) - ui
                 duy = vload(ws.v, s0) - vi
@@ -218,6 +245,16 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
         cxy = vsum(mxy)
         cyy = vsum(myy)
         support[i] = 0.5 * (cxx + cyy)
+        if local:                           # eq. R1: this evaluation's gradient, M^-1 s
+            det = cxx * cyy - cxy * cxy
+            if det > 0.05:
+                sx = vsum(sgx)
+                sy = vsum(sgy)
+                grx[i] = (cyy * sx - cxy * sy) / det
+                gry[i] = (cxx * sy - cxy * sx) / det
+            else:
+                grx[i] = hydro_x
+                gry[i] = hydro_y
         if correct_gradient:
             det = cxx * cyy - cxy * cxy
             if det > 0.05:
@@ -391,7 +428,9 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
     walls' part Q = (qxx, qxy, qyy) and the diagonal blocks of -A, pxx, pxy, pyy) is written
     instead, from the same pair quantities. With model.impedance a Morris wall particle adds the
     acoustic (Riemann) pressure rho_i c max(0, -v_i . n) of a fluid particle approaching the wall
-    to its pressure (boundary.py, eq. W2). With the wall shear-stress closure (model.wall_shear)
+    to its pressure (boundary.py, eq. W2); a wall particle's pressure pair counts its mass at
+    its extrapolated density, m_w rho_w / rho0 (eq. W4). With the wall shear-stress closure
+    (model.wall_shear)
     the viscous pairs of a fluid particle with its wall particles are replaced by the closure
     pairs of eq. WS4 (viscosity eta_wall, distance d_wall of pass 1; tangential velocity only;
     with model.wall_moment each scaled by pass 1's phi_wall, eq. WS5), for every momentum
@@ -541,12 +580,17 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
                     b3 = -3.0 * vn
                     add = vselect(c < b3, vsplat(c), b3) * zi / c * (-vn) * irj * irj
                 prj = vselect(vn < 0.0, prj + add, prj)
+            # eq. W4: the pressure pair sees the wall particle's mass at its density,
+            # m_w rho_w / rho0, so that its m / rho is its geometric volume, as a fluid
+            # particle's is (masses rho dp^2); with m_w the bed row lacks a support that grows as
+            # M^2 H / dp (docs/equations.md, "Wall pressure")
+            mp = mj * vload(ws.rho, s0) * irho0
             if surface:
                 # a free-surface particle on a wall (a layer one or two particles thick) counts
                 # at least the wall pressure: see boundary.py
-                fx, fy = pressure_lanes(mj, vselect(prw > pri, prw, vsplat(pri)), prj, dx, dy, f)
+                fx, fy = pressure_lanes(mp, vselect(prw > pri, prw, vsplat(pri)), prj, dx, dy, f)
             else:
-                fx, fy = pressure_lanes(mj, pri, prj, dx, dy, f)
+                fx, fy = pressure_lanes(mp, pri, prj, dx, dy, f)
             accx = accx + fx
             accy = accy + fy
             if adami:

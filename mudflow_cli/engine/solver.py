@@ -68,6 +68,7 @@ class EngineOptions:
     momentum: str = "morris"
     rusanov_coefficient: float = 0.0        # 0 = eq. 3 only
     rusanov_hydrostatic: bool = True        # discount the hydrostatic density difference
+    rusanov_gradient: bool = False          # eq. R1: discount the local (renormalised) one
     gradient_correction: bool = True        # renormalised velocity gradient (shear rate)
     alpha: float = 0.0
     beta: float = 0.0
@@ -143,6 +144,10 @@ class Engine:
         hydro = o.rho0 / self.c ** 2 if o.rusanov_hydrostatic else 0.0
         self.hydro_x, self.hydro_y = hydro * self.gx, hydro * self.gy
         n = self.n
+        # eq. R1: the density gradient of the last force evaluation (the hydrostatic one of the
+        # initial state before the first)
+        self.grad_rho_x = np.full(n, self.hydro_x)
+        self.grad_rho_y = np.full(n, self.hydro_y)
         self.ax = np.zeros(n)
         self.ay = np.zeros(n)
         self.drho = np.zeros(n)
@@ -228,7 +233,8 @@ class Engine:
             mk_k_over_beta=o.mk_strength / o.mk_beta, impedance=WALL_IMPEDANCE[o.wall_impedance],
             wall_shear=self.wall_shear, wall_floor=WALL_SHEAR_FLOOR * o.dp,
             pair_viscosity=PAIR_VISCOSITY[pair_viscosity],
-            normalise=normalise, chord_span=CHORD_SPAN[chord_span], wall_moment=o.wall_moment)
+            normalise=normalise, chord_span=CHORD_SPAN[chord_span], wall_moment=o.wall_moment,
+            rusanov_gradient=o.rusanov_gradient and o.rusanov_hydrostatic)
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._buffers = {}                           # work buffers (`_buffer`), not state
@@ -438,9 +444,12 @@ class Engine:
         eta_wall, d_wall = self._buffer("eta_wall", self.n), self._buffer("d_wall", self.n)
         phi_wall = self._buffer("phi_wall", self.n)
         grad = [self._buffer(name, self.n) for name in ("lxx", "lxy", "lyx", "lyy", "gdot")]
+        if self.model.rusanov_gradient:     # eq. R1 reads the neighbours' last density gradient
+            self._to_slots(grx=self.grad_rho_x, gry=self.grad_rho_y)
         rates.density_strain_pass(lists, self.box, self.model, self.slots, self.wall_slots, x, y,
                                   u, v, rho, *near, self.drho, self.eta, self.txx, self.txy,
-                                  self.tyy, self.support, eta_wall, d_wall, phi_wall, *grad)
+                                  self.tyy, self.support, eta_wall, d_wall, phi_wall, *grad,
+                                  self.grad_rho_x, self.grad_rho_y)
         if self.chord_pairs:                # eqs. PV1-PV3 read the neighbours' L and gdot
             self._to_slots(**dict(zip(("lxx", "lxy", "lyx", "lyy", "gdot"), grad)))
             if self.model.chord_span == momentum.SPAN_BALANCE:   # eq. PV5: last step's A(w)
