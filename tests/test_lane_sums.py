@@ -129,10 +129,12 @@ def pass1_emulated(n_fluid, targets, ff_start, ff_cl, fw_start, fw_cl, fx, fy, f
 @njit(error_model="numpy")
 def pass2_emulated(n_fluid, targets, ff_start, ff_end, ff_cl, ff_f, fw_start, fw_end, fw_cl,
                    fw_f, fx, fy, fu, fv, fm, firho, fprho2, feta, wx, wy, wm, wnx, wny, woff,
-                   wdw, wirho, wprho2, x, y, u, v, irho, prho2, eta, support, h, c, gx, gy,
-                   theta_max, viscous, ax, ay, ff_coef, pxx, pyy, qxx, qyy):
-    """Pass 2 of eq. 6 with Morris walls (eq. 10 extrapolated, limited impedance), explicit
-    (`viscous`) or writing the implicit operator."""
+                   wdw, wirho, wprho2, wrho, x, y, u, v, irho, prho2, eta, support, h, c, rho0,
+                   gx, gy, theta_max, viscous, ax, ay, ff_coef, pxx, pyy, qxx, qyy):
+    """Pass 2 of eq. 6 with Morris walls (eq. 10 extrapolated, limited impedance; a wall's
+    pressure pair with the mass m_w rho_w / rho0 of eq. W4), explicit (`viscous`) or writing the
+    implicit operator."""
+    irho0 = 1.0 / rho0
     eps = 1e-6 * h * h
     acc = np.zeros((5, L))
     for t in range(n_fluid):
@@ -175,7 +177,7 @@ def pass2_emulated(n_fluid, targets, ff_start, ff_end, ff_cl, ff_f, fw_start, fw
                 pri = prho2[i]
                 if surface and prw > pri:
                     pri = prw
-                s = -(wm[j] * (pri + prj) * f)
+                s = -(wm[j] * wrho[j] * irho0 * (pri + prj) * f)
                 acc[0, ln] = acc[0, ln] + s * dx
                 acc[1, ln] = acc[1, ln] + s * dy
                 th = _theta(theta_max, wnx[j], wny[j], woff[j], wdw[j], x[i], y[i])
@@ -241,9 +243,9 @@ def test_pass1_is_its_lane_order_emulation_bit_for_bit(flowing):
     e._to_slots(x=x, y=y, u=u, v=v, rho=rho)
     e._wall_and_particle_terms(x, y, u, v, rho)
     n = e.n
-    # drho eta txx txy tyy support, and eta_wall d_wall phi_wall lxx lxy lyx lyy gdot (not the
-    # default's)
-    got = [np.zeros(n) for _ in range(14)]
+    # drho eta txx txy tyy support, and eta_wall d_wall phi_wall lxx lxy lyx lyy gdot grx gry
+    # (not the default's)
+    got = [np.zeros(n) for _ in range(16)]
     near = [np.zeros_like(a) for a in e.near]
     rates.density_strain_pass(e.lists, e.box, e.model, e.slots, e.wall_slots, x, y, u, v, rho,
                               *near, *got)
@@ -289,9 +291,9 @@ def test_pass2_and_operator_are_their_lane_order_emulation_bit_for_bit(flowing):
     pass2_emulated(e.n_fluid_targets, e.targets, e.ff_start, nr.ff_end, nr.ff_cl, nr.ff_f,
                    e.fw_start, nr.fw_end, nr.fw_cl, nr.fw_f, fs.x, fs.y, fs.u, fs.v, fs.mass,
                    fs.irho, fs.prho2, fs.eta, ws.x, ws.y, ws.mass, ws.nx, ws.ny, ws.off, ws.dw,
-                   ws.irho, ws.prho2, x, y, e.us, e.vs, e.irho, e.prho2, e.eta, e.support, m.h,
-                   m.c, m.gx, m.gy, m.theta_max, viscous, want_ax, want_ay, coef, pxx, pyy, qxx,
-                   qyy)
+                   ws.irho, ws.prho2, ws.rho, x, y, e.us, e.vs, e.irho, e.prho2, e.eta,
+                   e.support, m.h, m.c, m.rho0, m.gx, m.gy, m.theta_max, viscous, want_ax,
+                   want_ay, coef, pxx, pyy, qxx, qyy)
     live = e.targets[: e.n_fluid_targets]
     assert np.array_equal(ax[live], want_ax[live]) and np.array_equal(ay[live], want_ay[live])
     if viscous:

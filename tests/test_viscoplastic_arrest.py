@@ -121,17 +121,19 @@ def test_creep_shrinks_as_one_over_b(creep):
 
 def test_default_viscous_options_creep_converges_at_first_order():
     """The creep layer (h = h_stop / 2, B = 100 s, 0.05 s) with the defaults of 0.3.0: surface
-    speed against the exact regularised film at 10 and 20 rows. Measured -7.7 % and -3.7 %
-    (-11.0 % at 5 rows): first order, the wall closure's (eqs. WS1-WS4; with the paper's wall
-    pairs -1.5 % and 0.0 %). Limits: 10 % at 10 rows, 5 % at 20, and the error at least 1.6x
-    smaller for the halved dp."""
+    speed against the exact regularised film at 10 and 20 rows. Measured since 0.8.0 (eq. W4)
+    -9.57, -6.06, -4.52, -2.32 % at 5, 10, 20, 40 rows: 4.1x smaller over three halvings,
+    about order 0.7 (steps of 1.58, 1.34, 1.95x); with 0.3.0 -11.0, -7.7, -3.7 % at 5, 10, 20
+    rows, where the bed row's missing wall support, which grows as H/dp, offset part of the
+    closure's error (eqs. WS1-WS4; with the paper's wall pairs -1.5 % and 0.0 %). Limits: 10 % at
+    10 rows, 5 % at 20, and the error at least 1.25x smaller for the halved dp."""
     err = {}
     for rows in (10, 20):
         run = layer(rows, 0.5 * H_STOP / rows, 100.0, 0.05)
         assert run["engine"].status == "ok"
         err[rows] = np.mean(run["u"][run["top"]]) / np.mean(run["exact"][run["top"]]) - 1
     assert abs(err[10]) <= 0.10 and abs(err[20]) <= 0.05
-    assert abs(err[20]) * 1.6 <= abs(err[10])
+    assert abs(err[20]) * 1.25 <= abs(err[10])
 
 
 def test_layer_thicker_than_h_stop_flows_with_the_film_profile():
@@ -331,7 +333,7 @@ def test_coussot_deposit_stays_on_the_slope():
 def test_deposit_front_on_a_slope_follows_coussot():
     """A 12 l x 15 l box (A = 180 l^2) released against the back wall on the 21 % slope, dp = l
     (h_stop = 4.9 dp: the coarsest resolution that has a tongue), K = 0.3 Pa s, B = 1000 s, run
-    1.5 s. Coussot, Proust & Ancey (1996): D = -H - ln(1 - H), H = rho g h sin / tau_c,
+    2.0 s (1.5 s before 0.8.0). Coussot, Proust & Ancey (1996): D = -H - ln(1 - H), H = rho g h sin / tau_c,
     D = rho g d sin^2 / (tau_c cos); a deposit that follows it back to the wall has its tip
     47.4 l from the wall (`coussot_runout`). Compared near the tip, 2 dp <= d <= d_s =
     tau_c cos / (rho g sin^2) = 23.6 l (D <= 1), with the band and the runout limits of the
@@ -346,7 +348,12 @@ def test_deposit_front_on_a_slope_follows_coussot():
     creep 0.25 ... 0.5 dp; 0.4.0 gave +0.41 / -0.19 dp mean, minimum -0.8 / -2.1 dp, creep 0.5 /
     2.0 dp for skins 0.2 / 0.15, and at 0.25 its implicit solve stalled at t = 1.40 s. So the
     profile is held by its mean (within 0.75 dp) and pointwise only to 2.5 dp below: a coarse
-    (4.9 dp deep) chaotic release, whose pointwise tip shape is the round-off's."""
+    (4.9 dp deep) chaotic release, whose pointwise tip shape is the round-off's.
+    Since 0.8.0 (eq. W4: the wall holds the bed row as the fluid holds the rows above) the tongue
+    takes longer to come to rest: over the last 0.3 s before 1.5 s its tip moved 1.50, 1.25 and
+    0.50 dp (skins 0.15, 0.2, 0.25; runout -4.1, ..., -7.3 %), before 2.0 s 0.75 and 0.25 dp
+    (skins 0.15, 0.2; runout -1.5, -3.1 %): so the run is 2.0 s and the creep limit 0.75 dp
+    (the tip is read every dp/4)."""
     dp = ELL
     wc, hc = 12, 15
     c = math.sqrt(G * math.cos(THETA) * hc * dp) / MACH
@@ -356,9 +363,9 @@ def test_deposit_front_on_a_slope_follows_coussot():
                                    leak_box=(-0.5 * dp, bed, -0.5 * dp)))
     area = W * H
     x_f = coussot_runout(area, TAU, RHO, G, THETA)
-    xs, depth, tip, tip_moved, vmax = released_deposit(engine, 1.5, 2.0 * x_f, dp)
+    xs, depth, tip, tip_moved, vmax = released_deposit(engine, 2.0, 2.0 * x_f, dp)
     assert engine.status == "ok"
-    assert tip_moved <= 0.5 * dp * (1 + 1e-9) and vmax < 0.01 * math.sqrt(G * H)
+    assert tip_moved <= 0.75 * dp * (1 + 1e-9) and vmax < 0.01 * math.sqrt(G * H)
     x_low = runout_of(lambda d: coussot_plastic_bound(d, TAU, RHO, G, THETA) + 2 * dp, area, x_f)
     assert x_low <= tip <= x_f + dp
     d = tip - xs

@@ -53,11 +53,12 @@ def drained(tmp_path_factory):
 
 def test_without_contact_a_draining_film_sinks_into_the_bed(drained):
     """The mechanism, measured: with W3 off the thin film left behind the flow sinks below the
-    wall line (measured: -0.34 dp by t = 3 s; the same flume run on to 60 s stops at t = 2.2 s
-    with a particle dp/2 below the bed)."""
+    wall line (measured: -0.20 dp by t = 3 s since 0.8.0, whose wall holds the bed row as the
+    fluid holds the rows above (eq. W4); -0.34 dp before, and the same flume run on to 60 s
+    stopped at t = 2.2 s with a particle dp/2 below the bed)."""
     engine, lowest, _ = drained[0.0]
     assert lowest < 0.0
-    assert engine.status == "unstable" or lowest < -0.25
+    assert engine.status == "unstable" or lowest < -0.15
 
 
 def test_with_contact_no_particle_crosses_the_contact_line(drained):
