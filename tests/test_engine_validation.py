@@ -130,16 +130,22 @@ def test_hydrostatic_column_holds(diffusion):
 
 
 def test_the_gradient_reference_leaves_any_linear_density_field_undiffused():
-    """Eq. R1. A patch of 12 x 4 particles, free on every side, at rest, with a linear
-    density field whose gradient is not gravity's: after one force evaluation (which
-    computes the renormalised gradient M^-1 sum_j V_j (rho_j - rho_i) F r_ij, exact for a linear
-    field wherever the kernel is cut) eq. 9 with the gradient reference leaves every density
-    unchanged to round-off, at the edges and corners too; with the hydrostatic reference
-    (rho0 g / c^2) it diffuses the same field there."""
+    """Eq. R1. A patch of 16 x 12 particles jittered off the lattice by up to 0.15 dp, free on
+    every side, at rest, with a linear density field whose gradient is not gravity's. After one
+    force evaluation (which computes the renormalised gradient M^-1 sum_j V_j (rho_j - rho_i) F
+    r_ij, exact for a linear field on any particle set) every particle with a full kernel
+    (tr(M)/2 >= 0.8) holds the field's gradient to round-off, the others the hydrostatic one;
+    and eq. 9 with the gradient reference then leaves the density of every particle whose
+    neighbours all hold it unchanged to round-off: each pair's flux is zero. With the
+    hydrostatic reference (rho0 g / c^2) the same particles' densities change: off the lattice
+    the pairs' fluxes no longer cancel."""
     from mudflow_cli.engine import ParticleArrays
     from sph_cases import lattice
-    rho0, g, dp, c, cols = 1000.0, 9.81, 0.01, 10.0, 12
-    x, y = lattice(cols, 4, dp)
+    rho0, g, dp, c, cols, rows = 1000.0, 9.81, 0.01, 10.0, 16, 12
+    x, y = lattice(cols, rows, dp)
+    rng = np.random.default_rng(7)
+    x = x + rng.uniform(-0.15, 0.15, x.size) * dp
+    y = y + rng.uniform(-0.15, 0.15, y.size) * dp
     n = x.size
     grad = np.array([0.02, -0.05]) * rho0 / dp          # 2 % and 5 % of rho0 per spacing
     rho = rho0 + grad[0] * (x - x.mean()) + grad[1] * (y - y.mean())
@@ -149,17 +155,22 @@ def test_the_gradient_reference_leaves_any_linear_density_field_undiffused():
         parts = ParticleArrays(x=x, y=y, u=zeros.copy(), v=zeros.copy(), rho=rho.copy(),
                                mass=rho * dp * dp, n_fluid=n, wall_nx=zeros.copy(),
                                wall_ny=zeros.copy(), wall_off=zeros.copy())
-        engine = Engine(parts, newtonian_options(dp, 1.5, rho0, 1e-3, c, 0.0, -g,
-                                                 rusanov_coefficient=1.0, rusanov_gradient=local))
-        e = engine
+        e = Engine(parts, newtonian_options(dp, 1.5, rho0, 1e-3, c, 0.0, -g,
+                                            rusanov_coefficient=1.0, rusanov_gradient=local))
         e._forces(e.x, e.y, e.u, e.v, e.rho)
         drho[local] = e.input_order(e.drho)
+        full = e.input_order(e.support) >= 0.8
         if local:
-            assert np.allclose(e.input_order(e.grad_rho_x), grad[0], rtol=1e-12, atol=0)
-            assert np.allclose(e.input_order(e.grad_rho_y), grad[1], rtol=1e-12, atol=0)
+            gx, gy = e.input_order(e.grad_rho_x), e.input_order(e.grad_rho_y)
+            assert np.allclose(gx[full], grad[0], rtol=1e-11, atol=0)
+            assert np.allclose(gy[full], grad[1], rtol=1e-11, atol=0)
+            assert np.all(gx[~full] == e.hydro_x) and np.all(gy[~full] == e.hydro_y)
+    r = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+    inner = np.array([full[r[i] < 3.0 * dp].all() for i in range(n)])   # 2h = 3 dp
+    assert inner.sum() >= 20
     scale = rho0 * c / dp                                  # the flux of a unit density jump
-    assert np.abs(drho[True]).max() < 1e-12 * scale
-    assert np.abs(drho[False]).max() > 1e-4 * scale
+    assert np.abs(drho[True][inner]).max() < 1e-11 * scale
+    assert np.abs(drho[False][inner]).max() > 1e-4 * scale
 
 
 @pytest.mark.parametrize("rows", [6, 24])

@@ -71,7 +71,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     gradient, (grad rho_i + grad rho_j)/2 . r_ij (a wall pair: grad rho_i . r_ij), read from the
     slots fs.grx, fs.gry (the last evaluation's) and from (grx[i], gry[i]), which it then
     overwrites with this evaluation's renormalised gradient M^-1 sum_j V_j (rho_j - rho_i) F r_ij
-    (fluid and Morris wall neighbours; rho0 g / c^2 where det M <= 0.05).
+    (fluid and Morris wall neighbours; rho0 g / c^2 where det M <= 0.05 or the kernel is cut by
+    a free surface, tr(M)/2 < SURFACE_SUPPORT).
     With model.correct_gradient the velocity gradient is renormalised, L <- L M^-1 with
     M = -sum_j V_j r_ij (x) grad_i W_ij (Bonet & Lok 1999), exact for any linear velocity field
     even where the kernel is truncated (free surface); left uncorrected where det M <= 0.05
@@ -247,7 +248,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
         support[i] = 0.5 * (cxx + cyy)
         if local:                           # eq. R1: this evaluation's gradient, M^-1 s
             det = cxx * cyy - cxy * cxy
-            if det > 0.05:
+            if det > 0.05 and support[i] >= SURFACE_SUPPORT:
                 sx = vsum(sgx)
                 sy = vsum(sgy)
                 grx[i] = (cyy * sx - cxy * sy) / det
