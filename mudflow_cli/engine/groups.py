@@ -25,13 +25,14 @@ positional arguments (where order bugs hide).
   wall line n . r = off (n the unit normal into the fluid, zeros for fluid), and what the wall
   pass writes: its pressure [Pa], density [kg/m^3] and the "adami" mirrored velocity [m/s].
 - `Model`: the scalars of the equations (SI units): the kernel (h), eq. 7 (c, rho0), gravity,
-  eq. 9 (Rusanov coefficient, rho0 g / c^2, the gradient reference switch of eq. R1), eq. 8 (alpha, beta), eq. 2 (K, n, tau_c, B, the
-  cap), the momentum form (momentum.STRESS | CLEARY | MORRIS), the walls (rates.BOUNDARY_*,
-  boundary.WALL_*, theta_max of eq. 10, Monaghan–Kajtar K/beta, the wall impedance of eq. W2,
-  the wall shear treatment boundary.WALL_SHEAR_* and its distance floor [m], eq. WS1), the
-  renormalised velocity gradient switch, the pair viscosity (momentum.PAIR_*, eqs. PV1-PV3),
-  the viscous normalisation switch (eq. PV4) and PV2's stress span (momentum.SPAN_*, eqs. PV5,
-  PV6). Built once per engine (`model_of`).
+  eq. 9 (Rusanov coefficient, rho0 g / c^2, the gradient reference switch of eq. R1), eq. 8
+  (alpha, beta), eq. 2 (K, n, tau_c, B, the cap), the momentum form (momentum.STRESS |
+  CLEARY | MORRIS), the walls (rates.BOUNDARY_*, boundary.WALL_*, theta_max of eq. 10,
+  Monaghan–Kajtar K/beta, the wall impedance of eq. W2, the wall shear treatment
+  boundary.WALL_SHEAR_* and its distance floor [m], eq. WS1), the renormalised velocity
+  gradient switch, the pair viscosity (momentum.PAIR_*, eqs. PV1-PV3), the viscous
+  normalisation switch (eq. PV4) and PV2's stress span (momentum.SPAN_*, eqs. PV5, PV6).
+  Built once per engine (`model_of`).
 - `Near`: the list entries with at least one lane inside the kernel support (r < 2h), packed by
   pass 1 in list order with their F_ij per lane (0 outside the support): target t's are slots
   ff_start[t]:ff_end[t] of ff_cl (and LANES times that of ff_f), likewise for its wall

@@ -584,7 +584,7 @@ def momentum_pass(lists, box, model, fs, ws, x, y, u, v, mass, irho, prho2, supp
             # eq. W4: the pressure pair sees the wall particle's mass at its density,
             # m_w rho_w / rho0, so that its m / rho is its geometric volume, as a fluid
             # particle's is (masses rho dp^2); with m_w the bed row lacks a support that grows as
-            # M^2 H / dp (docs/equations.md, "Wall pressure")
+            # M^2 H / dp (docs/equations.md, "Walls", eq. W4)
             mp = mj * vload(ws.rho, s0) * irho0
             if surface:
                 # a free-surface particle on a wall (a layer one or two particles thick) counts
