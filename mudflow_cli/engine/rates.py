@@ -109,7 +109,7 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
     wall_shear = model.wall_shear
     wall_floor = model.wall_floor
     moment = closure and model.wall_moment
-    local = rusanov_coef > 0.0 and model.rusanov_gradient     # eq. R1
+    local = model.rusanov_gradient          # eq. R1 (only with eq. 9 on: solver.py)
     gx = model.gx
     gy = model.gy
     ih, cf, _ = lane_factors(h)
@@ -158,19 +158,18 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             uj = vload(fs.u, s0)
             vvj = vload(fs.v, s0)
             d = d + continuity_pair(mj, ui - uj, vi - vvj, dx, dy, f)      # eq. 3
+            vf = vj * f
             if rusanov_coef > 0.0:                                         # eq. 9
                 rhoj = vload(fs.rho, s0)
                 if local:                                                  # eq. R1
                     hyd = 0.5 * ((gri_x + vload(fs.grx, s0)) * dx
                                  + (gri_y + vload(fs.gry, s0)) * dy)
+                    vdr = vf * (rhoj - rhoi)
+                    sgx = sgx + vdr * dx
+                    sgy = sgy + vdr * dy
                 else:
                     hyd = gri_x * dx + gri_y * dy
                 d = d + rusanov_coef * rusanov_pair(vj, rhoi, rhoj, c, r, f, hyd)
-                if local:
-                    vdr = vj * f * (rhoj - rhoi)
-                    sgx = sgx + vdr * dx
-                    sgy = sgy + vdr * dy
-            vf = vj * f
             dux = uj - ui
             duy = vvj - vi
             lxx = lxx + vf * dux * dx
@@ -203,12 +202,13 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             mj = vload(ws.mass, s0)
             vj = vload(ws.vol, s0)
             d = d + continuity_pair(mj, ui, vi, dx, dy, f)   # continuity: the wall at rest
+            vf = vj * f
             if rusanov_coef > 0.0:
                 rhoj = vload(ws.rho, s0)
                 d = d + rusanov_coef * rusanov_pair(vj, rhoi, rhoj, c, r, f,
                                                     gri_x * dx + gri_y * dy)
                 if local:
-                    vdr = vj * f * (rhoj - rhoi)
+                    vdr = vf * (rhoj - rhoi)
                     sgx = sgx + vdr * dx
                     sgy = sgy + vdr * dy
             if wall_mode == WALL_ADAMI:
@@ -219,7 +219,6 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
                                       vload(ws.off, s0), vload(ws.dw, s0), xi, yi)
                 dux = -(th * ui) - ui
                 duy = -(th * vi) - vi
-            vf = vj * f
             lxx = lxx + vf * dux * dx
             lxy = lxy + vf * dux * dy
             lyx = lyx + vf * duy * dx
@@ -246,8 +245,8 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
         cxy = vsum(mxy)
         cyy = vsum(myy)
         support[i] = 0.5 * (cxx + cyy)
+        det = cxx * cyy - cxy * cxy         # det M (eq. R1, the gradient correction)
         if local:                           # eq. R1: this evaluation's gradient, M^-1 s
-            det = cxx * cyy - cxy * cxy
             if det > 0.05 and support[i] >= SURFACE_SUPPORT:
                 sx = vsum(sgx)
                 sy = vsum(sgy)
@@ -257,7 +256,6 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
                 grx[i] = hydro_x
                 gry[i] = hydro_y
         if correct_gradient:
-            det = cxx * cyy - cxy * cxy
             if det > 0.05:
                 # L <- L M^-1, M = -sum V_j r_ij (x) grad W_ij: exact for linear velocity fields
                 ixx = cyy / det

@@ -234,7 +234,8 @@ class Engine:
             wall_shear=self.wall_shear, wall_floor=WALL_SHEAR_FLOOR * o.dp,
             pair_viscosity=PAIR_VISCOSITY[pair_viscosity],
             normalise=normalise, chord_span=CHORD_SPAN[chord_span], wall_moment=o.wall_moment,
-            rusanov_gradient=o.rusanov_gradient and o.rusanov_hydrostatic)
+            rusanov_gradient=(o.rusanov_gradient and o.rusanov_hydrostatic
+                              and o.rusanov_coefficient > 0.0))
         self.timings = {"neighbours": 0.0, "walls": 0.0, "density_strain": 0.0, "momentum": 0.0,
                         "viscous": 0.0, "integrate": 0.0}           # wall seconds per phase (benchmarks)
         self._buffers = {}                           # work buffers (`_buffer`), not state
