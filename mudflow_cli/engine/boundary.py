@@ -56,9 +56,11 @@ WALL_SHEAR_LAYER = 3         # wall shear-stress closure of a gravity-driven lay
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def wall_pressure_pass(lists, box, model, fs, x, y, mass, wslot, p_wall, rho_wall, u_wall, v_wall,
-                       rho_s, vol_s, irho_s, prho2_s, u_s, v_s):
-    """Adami et al. (2012) pressure (and eq. 7 density) of every wall target of `lists`
-    (groups.py) from its fluid clusters (padded slots `fs`: x, y, u, v, rho, mass), into p_wall
+                       rho_s, vol_s, irho_s, prho2_s, u_s, v_s, which):
+    """Adami et al. (2012) pressure (and eq. 7 density) of the wall targets `which` of `lists`
+    (groups.py; target indices t >= lists.n_fluid: the engine passes those with fluid in their
+    list, and after each rebuild once the others, which get p = 0, rho0 and zero velocity, so
+    that two threads share the walls in contact by halves) from its fluid clusters (padded slots `fs`: x, y, u, v, rho, mass), into p_wall
     and rho_wall, and the mirrored kernel-averaged fluid velocity (used by wall_velocity =
     "adami") into u_wall, v_wall (the arrays of groups.Walls, passed one by one: a store into an
     array taken from a tuple argument can be lost, see implicit_viscosity.cg_solve); the same,
@@ -73,7 +75,8 @@ def wall_pressure_pass(lists, box, model, fs, x, y, mass, wslot, p_wall, rho_wal
     gx = model.gx
     gy = model.gy
     ih, _, cw = lane_factors(model.h)
-    for t in prange(n_fluid_targets, targets.size):
+    for r in prange(which.size):
+        t = which[r]
         w = targets[t]
         xw = x[w]
         yw = y[w]

@@ -232,10 +232,14 @@ def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
                 ordered[t] = False
                 break
     rev = np.full(ff_cl.size * LANES, -1, np.int64)
-    for ci in prange(fsrc.size // LANES):
-        ptr = np.zeros(LANES, np.int64)         # each lane's target: next entry, end
-        end = np.zeros(LANES, np.int64)
-        q = np.empty(LANES, np.int64)
+    ncl = fsrc.size // LANES
+    ptrs = np.zeros((ncl, LANES), np.int64)     # per cluster ci, each lane's target: next entry,
+    ends = np.zeros((ncl, LANES), np.int64)     # end, and ci's entry in cj's lists (rows of one
+    qs = np.empty((ncl, LANES), np.int64)       # allocation: none inside the parallel loop)
+    for ci in prange(ncl):
+        ptr = ptrs[ci]
+        end = ends[ci]
+        q = qs[ci]
         for li in range(LANES):
             i = fsrc[ci * LANES + li]
             if i >= 0 and target_of[i] >= 0:

@@ -345,10 +345,10 @@ def xpby2(idx, beta, zx, zy, px, py):
         py[i] = zy[i] + beta * py[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def combine(idx, a, ax, ay, b, bx, by, ox, oy):
-    """o = a * x_a + b * x_b."""
-    for t in prange(idx.size):
+    """o = a * x_a + b * x_b (serial: less work than a parallel region, integrate.py)."""
+    for t in range(idx.size):
         i = idx[t]
         ox[i] = a * ax[i] + b * bx[i]
         oy[i] = a * ay[i] + b * by[i]
@@ -356,8 +356,9 @@ def combine(idx, a, ax, ay, b, bx, by, ox, oy):
 
 TRBDF2_D = 1.0 - math.sqrt(0.5)      # eq. I2: the diagonal of TR-BDF2 (gamma = 2 d = 2 - sqrt 2)
 
-CHUNK = 512          # particles per partial sum of the fused CG kernels (fixed: same bits
-                     # on any thread count)
+CHUNK = 128          # particles per partial sum of the fused CG kernels (fixed: same bits
+                     # on any thread count; small enough that two threads get an even share
+                     # of the operator's chunks: 44 of them at Sim 10's 5 549 particles)
 
 
 @njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -387,14 +388,20 @@ def _cg_start_chunk(c, idx, m, dt, wx, wy, awx, awy, bx, by, pxx, pxy, pyy, rx, 
     return srr, srz
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _cg_op_dot_chunk(c, idx, m, dt, px, py, apx, apy, qx, qy):
-    """q = p - dt A p over chunk c; its p.q (mass product)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _cg_op_dot_chunk(c, idx, lists, box, near, op, fs, ws, x, y, pwx, pwy, cleary, m, dt, px,
+                     py, apx, apy, qx, qy):
+    """A p (`_operator_at`, p in the padded slots pwx, pwy) and q = p - dt A p over chunk c;
+    its p.q (mass product). Targets t of the chunk are idx[t] = lists.targets[t]."""
     s = 0.0
     for t in range(c * CHUNK, min((c + 1) * CHUNK, idx.size)):
         i = idx[t]
-        qxi = px[i] - dt * apx[i]
-        qyi = py[i] - dt * apy[i]
+        apxi, apyi = _operator_at(t, i, lists, box, near, op, fs, ws, x, y, pwx, pwy, px[i],
+                                  py[i], cleary, False)
+        apx[i] = apxi
+        apy[i] = apyi
+        qxi = px[i] - dt * apxi
+        qyi = py[i] - dt * apyi
         qx[i] = qxi
         qy[i] = qyi
         s += m[i] * (px[i] * qxi + py[i] * qyi)
@@ -432,7 +439,8 @@ def cg_solve(lists, box, near, op, fs, ws, x, y, momentum, m, dt, bx, by, wx, wy
     inner product, all in one compiled function: w and A w (awx, awy) hold the starting guess and
     its A(w) on entry, the solution and its A(w) on return. A is `_operator_at` (the iterate p
     in the padded slots pwx, pwy too: copied once, then written at fslot[i] by each update of
-    p, so an iteration opens four parallel regions, not five; separate arguments, as the
+    p, so an iteration opens three parallel regions (A p with its dot product, the update with
+    its dot products, p): separate arguments, as the
     Near arrays of rates.density_strain_pass, since a store into an array taken from a tuple
     argument was lost inside this loop), P the 2 x 2
     block-Jacobi preconditioner (op.pxx, op.pxy, op.pyy). Every dot product is summed over fixed
@@ -462,12 +470,9 @@ def cg_solve(lists, box, near, op, fs, ws, x, y, momentum, m, dt, bx, by, wx, wy
         pwx[s] = px[j] if j >= 0 else 0.0
         pwy[s] = py[j] if j >= 0 else 0.0
     for it in range(1, max_it + 1):
-        for t in prange(idx.size):
-            i = idx[t]
-            apx[i], apy[i] = _operator_at(t, i, lists, box, near, op, fs, ws, x, y, pwx, pwy,
-                                          px[i], py[i], cleary, False)
         for c in prange(nc):
-            part_a[c] = _cg_op_dot_chunk(c, idx, m, dt, px, py, apx, apy, qx, qy)
+            part_a[c] = _cg_op_dot_chunk(c, idx, lists, box, near, op, fs, ws, x, y, pwx, pwy,
+                                         cleary, m, dt, px, py, apx, apy, qx, qy)
         pq = 0.0
         for c in range(nc):
             pq += part_a[c]

@@ -24,12 +24,17 @@ Time step: dt = min( C_ac h / (c + |v|max),  C_visc rho0 h^2 / eta_max,  C_f sqr
 eta_max the current maximum viscosity over live fluid particles. The viscous limit is divided by 3
 for eq. 4, whose operator (eta/rho)(lap v + 2 grad div v) has eigenvalues up to 3x the Laplacian's
 (a Poiseuille start-up goes unstable at C_visc = 0.125 with eq. 4, not at 0.06).
+
+The kernels here are serial: a few microseconds of work per particle array, less than what a
+parallel region costs on two threads once the pool's worker has gone to sleep between two
+kernels (about 10 us, benchmarks/README.md "Parallel regions", 0.10.0). Element by element,
+they give the same bits either way.
 """
 
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from mudflow_cli.engine.flags import FASTMATH
 
@@ -41,11 +46,11 @@ DENSITY = 2
 LEAK = 3
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos):
     """Half drift of positions and density; the viscous terms see v^n (us = u)."""
     half = 0.5 * dt
-    for i in prange(nf):
+    for i in range(nf):
         if kind[i] != FLUID:
             continue
         xs[i] = x[i] + half * u[i]
@@ -55,11 +60,11 @@ def predictor(nf, kind, x, y, u, v, rho, ax, ay, drho, dt, xs, ys, us, vs, rhos)
         rhos[i] = rho[i] + half * drho[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, update_density, x, y):
     """Full kick of velocity and (predictor update) density, second half drift of positions."""
     half = 0.5 * dt
-    for i in prange(nf):
+    for i in range(nf):
         if kind[i] != FLUID:
             continue
         u[i] += dt * ax[i]
@@ -70,20 +75,20 @@ def corrector(nf, kind, xs, ys, u, v, rho, ax, ay, drho, dt, update_density, x, 
         y[i] = ys[i] + half * v[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def advance_density(nf, kind, rho, drho, dt):
     """Staggered update: rho^(n+1/2) = rho^(n-1/2) + dt drho(v^n), in place (eq. L1)."""
-    for i in prange(nf):
+    for i in range(nf):
         if kind[i] != FLUID:
             continue
         rho[i] += dt * drho[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def implicit_rhs(nf, kind, u, v, ax, ay, avx, avy, dt, bx, by, gx, gy):
     """Right-hand side b = v^n + dt a_nv of the implicit viscous kick and its starting guess
     b + dt a_visc (a_visc of the previous step), implicit_viscosity.py eq. I1."""
-    for i in prange(nf):
+    for i in range(nf):
         if kind[i] != FLUID:
             continue
         bx[i] = u[i] + dt * ax[i]
@@ -92,10 +97,10 @@ def implicit_rhs(nf, kind, u, v, ax, ay, avx, avy, dt, bx, by, gx, gy):
         gy[i] = by[i] + dt * avy[i]
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def add_viscous(nf, kind, avx, avy, ax, ay):
     """a = a_nv + A(w): the total acceleration of the step."""
-    for i in prange(nf):
+    for i in range(nf):
         if kind[i] != FLUID:
             continue
         ax[i] += avx[i]

@@ -328,15 +328,16 @@ def density_strain_pass(lists, box, model, fs, ws, x, y, u, v, rho, near_ff_end,
             tyy[i] = -e * (gxx - gyy)
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def particle_terms(n_fluid, model, rho, mass, fslot, vol, irho, prho2, vol_s, irho_s, prho2_s):
     """Per-fluid-particle factors of the pair terms, so the pair loops never divide by a
     density: vol = m / rho, irho = 1 / rho, prho2 = p / rho^2 (p of eq. 7), at the particles
     and in their padded slots (fslot: the slot of each particle, groups.Slots vol, irho, prho2).
-    The walls' are written by the wall pass (boundary.wall_pressure_pass)."""
+    The walls' are written by the wall pass (boundary.wall_pressure_pass). Serial, as the
+    kernels of integrate.py (the work costs less than a parallel region)."""
     rho0 = model.rho0
     c2 = model.c * model.c
-    for i in prange(n_fluid):
+    for i in range(n_fluid):
         r = rho[i]
         ir = 1.0 / r
         vol[i] = mass[i] * ir

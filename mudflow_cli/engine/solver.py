@@ -333,6 +333,10 @@ class Engine:
         self.wf_start, self.wf_cl = clusters.build_cluster_lists(
             x[walls], y[walls], self.rc, self.f_col_start, bx0, bx1, by0, by1, *grid, *args)
         self.near_wall = np.flatnonzero(np.diff(self.fw_start) > 0).astype(np.int64)  # eq. W3
+        # the wall pass's targets: those with fluid in their list; the others once (p = 0)
+        in_contact = np.diff(self.wf_start) > 0
+        self.walls_in_contact = (fluid.size + np.flatnonzero(in_contact)).astype(np.int64)
+        self.walls_at_rest = (fluid.size + np.flatnonzero(~in_contact)).astype(np.int64)
         self._allocate_packed_pairs()
         self.xb[:] = x
         self.yb[:] = y
@@ -352,6 +356,7 @@ class Engine:
         (`_buffer`), which grow but are not allocated again; the map is a new array."""
         lanes = clusters.LANES
         nff, nfw, nft = self.ff_cl.size, self.fw_cl.size, self.n_fluid_targets
+        self._walls_at_rest_pending = True  # their wall slots: p = 0 (boundary.wall_pressure_pass)
         buf = self._buffer
         self._near = (buf("ff_end", nft, np.int64), buf("ff_cl", nff, np.int64),
                       buf("ff_f", nff * lanes), buf("fw_end", nft, np.int64),
@@ -430,10 +435,16 @@ class Engine:
         particles and in the slots pass 1 and pass 2 read."""
         fs, ws = self.slots, self.wall_slots
         if self.boundary == rates.BOUNDARY_MORRIS:
-            boundary.wall_pressure_pass(self.lists, self.box, self.model, fs, x, y, self.mass,
-                                        self.wslot, self.p_wall, self.rho_wall, self.u_wall,
-                                        self.v_wall, ws.rho, ws.vol, ws.irho, ws.prho2, ws.u,
-                                        ws.v)
+            lists = self.lists
+            which = [self.walls_in_contact]
+            if self._walls_at_rest_pending:         # first pass after a rebuild or a restore
+                which.append(self.walls_at_rest)
+                self._walls_at_rest_pending = False
+            for targets in which:
+                boundary.wall_pressure_pass(lists, self.box, self.model, fs, x, y, self.mass,
+                                            self.wslot, self.p_wall, self.rho_wall, self.u_wall,
+                                            self.v_wall, ws.rho, ws.vol, ws.irho, ws.prho2, ws.u,
+                                            ws.v, targets)
         rates.particle_terms(self.nf, self.model, rho, self.mass, self.fslot, self.vol,
                              self.irho, self.prho2, fs.vol, fs.irho, fs.prho2)
 
