@@ -272,6 +272,41 @@ def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
 
 
 @njit(cache=True)
+def cluster_order(col, y, max_moves):
+    """The permutation np.lexsort((y, col)) gives (by column, then by y; stable), by insertion
+    sort from the current order: O(n + moves), since the particles were in that order at the
+    last rebuild and have moved little. Returns (perm, ok); not ok (perm unusable) past
+    max_moves moves or with a non-finite y, where the caller sorts."""
+    n = col.size
+    perm = np.arange(n)
+    for k in range(n):
+        if not math.isfinite(y[k]):
+            return perm, False
+    moves = 0
+    for k in range(1, n):
+        p = perm[k]
+        c = col[p]
+        yp = y[p]
+        m = k - 1
+        while m >= 0 and (col[perm[m]] > c or (col[perm[m]] == c and y[perm[m]] > yp)):
+            perm[m + 1] = perm[m]
+            m -= 1
+            moves += 1
+        if moves > max_moves:
+            return perm, False
+        perm[m + 1] = p
+    return perm, True
+
+
+@njit(cache=True)
+def permute(a, perm):
+    """a[:n] = a[:n][perm], n = perm.size, in place."""
+    tmp = a[:perm.size].copy()
+    for k in range(perm.size):
+        a[k] = tmp[perm[k]]
+
+
+@njit(cache=True)
 def gather(src, a, out, fill):
     """out[s] = a[src[s]] for every slot, `fill` for the fillers. Serial: a few thousand copies
     cost less than starting the threads."""

@@ -298,12 +298,13 @@ class Engine:
         nf = self.nf
         col = clusters.columns_of(x, np.arange(nf), *grid, self.per_x)
         col[self.kind[:nf] != cells.FLUID] = grid[2]
-        perm = np.lexsort((y[:nf], col))
+        perm, ok = clusters.cluster_order(col, y[:nf], 16 * nf)    # from the last order
+        if not ok:                                              # the first build, a restore
+            perm = np.lexsort((y[:nf], col))
         if np.array_equal(perm, np.arange(nf)):
             return
         for name in self._FLUID_ARRAYS:
-            a = getattr(self, name)
-            a[:nf] = a[:nf][perm]
+            clusters.permute(getattr(self, name), perm)
 
     def input_order(self, a: np.ndarray) -> np.ndarray:
         """A per-fluid-particle array (slot order) back in the order the particles were given."""
