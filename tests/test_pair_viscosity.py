@@ -12,7 +12,7 @@ from numba import njit
 
 from mudflow_cli.config.case import load_case, validate_case
 from mudflow_cli.engine import Engine
-from mudflow_cli.engine.clusters import lane_offsets
+from mudflow_cli.engine.clusters import lane_offsets, reverse_entries
 from mudflow_cli.engine.momentum import (SPAN_BALANCE, chord_rate_lanes, moment_factor_lanes,
                                          stress_span_lanes)
 from mudflow_cli.engine.rheology import EXP_NEGLIGIBLE, chord_viscosity_lanes, hb_viscosity
@@ -321,3 +321,34 @@ def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_b
     assert np.array_equal(stored[support], own[support])
     assert 0.3 < theirs / support.sum() < 0.6
     assert np.ptp(own[support]) > 1.0                    # the pairs' viscosities differ
+
+
+def test_the_sweep_and_the_cluster_merge_give_the_same_reverse_map(tmp_path):
+    """clusters.reverse_entries has two ways to the map of where each pair sits in the other
+    particle's list: the serial sweep (lists in cluster order, the engine's path without a
+    periodic wrap) and the per-cluster merge with searches (any order). On a flowing tiny flume
+    they give the same map, element for element, and it points each entry to an entry that
+    holds the pair seen from the other side."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
+    case = load_case(path)
+    parts, flume = build_particles(case)
+    e = Engine(parts, engine_options(case, flume))
+    while e.time < 0.1:
+        assert e.step(e.next_dt().dt), e.status_reason
+    args = (e.n_fluid_targets, e.targets, e.fslot, e.fsrc, e.ff_start, e.ff_cl)
+    sweep = reverse_entries(*args, True)
+    merge = reverse_entries(*args, False)
+    assert np.array_equal(sweep, merge)
+    target_of = {int(i): t for t, i in enumerate(e.targets[:e.n_fluid_targets])}
+    found = np.flatnonzero(sweep >= 0)
+    assert found.size > 1000
+    for flat in found[::7]:
+        k, ln = divmod(int(flat), LANES)
+        q, li = divmod(int(sweep[flat]), LANES)
+        t = int(np.searchsorted(e.ff_start, k, side="right")) - 1
+        i = e.targets[t]
+        j = e.fsrc[e.ff_cl[k] * LANES + ln]
+        tj = target_of[int(j)]
+        assert e.ff_start[tj] <= q < e.ff_start[tj + 1]       # q is in j's list ...
+        assert e.fsrc[e.ff_cl[q] * LANES + li] == i            # ... the entry of i's cluster

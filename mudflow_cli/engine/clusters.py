@@ -210,8 +210,50 @@ def _entry_of(ff_cl, lo, hi, sorted_list, cl):
     return -1
 
 
+SWEEP_PARTS = 8       # reverse_entries' sweep: ranges of clusters swept in parallel (fixed)
+
+
 @njit(cache=True, parallel=True)
-def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
+def _reverse_by_sweep(target_of, fsrc, ff_start, ff_cl, rev):
+    """reverse_entries where every list is in cluster order (no periodic wrap): a sweep over the
+    clusters cj in order, in SWEEP_PARTS ranges of clusters side by side. For each particle j of
+    cj and each entry q of its list whose cluster ci comes before cj, the entry of cj in the list
+    of each particle i of ci is found by a pointer per target that only moves forward (cj
+    grows; set by one binary search where a range first meets the target): no search per pair.
+    Each element of rev belongs to one cj, so to one range: one writer."""
+    ncl = fsrc.size // LANES
+    nt = ff_start.size - 1
+    for part in prange(SWEEP_PARTS):
+        first = part * ncl // SWEEP_PARTS
+        ptr = np.full(nt, -1, np.int64)         # each target: its first entry not before cj
+        for cj in range(first, (part + 1) * ncl // SWEEP_PARTS):
+            for ln in range(LANES):
+                j = fsrc[cj * LANES + ln]
+                if j < 0 or target_of[j] < 0:
+                    continue
+                tj = target_of[j]
+                for q in range(ff_start[tj], ff_start[tj + 1]):
+                    ci = ff_cl[q]
+                    if ci >= cj:
+                        break                   # in cluster order: the rest come after
+                    for li in range(LANES):
+                        i = fsrc[ci * LANES + li]
+                        if i < 0 or target_of[i] < 0:
+                            continue
+                        ti = target_of[i]
+                        end = ff_start[ti + 1]
+                        p = ptr[ti]
+                        if p < 0:
+                            p = _first_at_least(ff_cl, ff_start[ti], end, first)
+                        while p < end and ff_cl[p] < cj:
+                            p += 1
+                        ptr[ti] = p
+                        if p < end and ff_cl[p] == cj:
+                            rev[p * LANES + ln] = q * LANES + li
+
+
+@njit(cache=True, parallel=True)
+def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl, sweep=True):
     """Where each fluid pair sits in the other particle's list, for the pairs computed once
     (rates.pair_viscosity_pass): for fluid target t (particle i, cluster ci = fslot[i] // LANES)
     and each entry k whose cluster cj comes after ci, rev[k LANES + l] is the flat index
@@ -221,7 +263,9 @@ def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
     module's docstring). Built per cluster ci: its targets' lists are walked together in cluster
     order, so the LANES entries of ci in the lists of cj's particles are looked up once per
     cluster pair, not once per target. Deterministic: each t's entries are written by its
-    cluster only."""
+    cluster only. Where every list is in cluster order (sweep=True, no periodic wrap) the same
+    map comes from `_reverse_by_sweep`, without the searches (Sim 10 at 2.9 mm: 1.00 against
+    1.55 ms on one thread, 0.71 against 0.96 ms on two)."""
     target_of = np.full(fslot.size, -1, np.int64)
     for t in range(n_fluid):
         target_of[targets[t]] = t
@@ -232,6 +276,9 @@ def reverse_entries(n_fluid, targets, fslot, fsrc, ff_start, ff_cl):
                 ordered[t] = False
                 break
     rev = np.full(ff_cl.size * LANES, -1, np.int64)
+    if sweep and ordered.all():
+        _reverse_by_sweep(target_of, fsrc, ff_start[:n_fluid + 1], ff_cl, rev)
+        return rev
     ncl = fsrc.size // LANES
     ptrs = np.zeros((ncl, LANES), np.int64)     # per cluster ci, each lane's target: next entry,
     ends = np.zeros((ncl, LANES), np.int64)     # end, and ci's entry in cj's lists (rows of one
