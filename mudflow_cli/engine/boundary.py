@@ -60,10 +60,11 @@ def wall_pressure_pass(lists, box, model, fs, x, y, mass, wslot, p_wall, rho_wal
     """Adami et al. (2012) pressure (and eq. 7 density) of the wall targets `which` of `lists`
     (groups.py; target indices t >= lists.n_fluid: the engine passes those with fluid in their
     list, and after each rebuild once the others, which get p = 0, rho0 and zero velocity, so
-    that two threads share the walls in contact by halves) from its fluid clusters (padded slots `fs`: x, y, u, v, rho, mass), into p_wall
-    and rho_wall, and the mirrored kernel-averaged fluid velocity (used by wall_velocity =
-    "adami") into u_wall, v_wall (the arrays of groups.Walls, passed one by one: a store into an
-    array taken from a tuple argument can be lost, see implicit_viscosity.cg_solve); the same,
+    that two threads share the walls in contact by halves) from its fluid clusters (padded
+    slots `fs`: x, y, u, v, rho, mass), into p_wall and rho_wall, and the mirrored
+    kernel-averaged fluid velocity (used by wall_velocity = "adami") into u_wall, v_wall (the
+    arrays of groups.Walls, passed one by one: a store into an array taken from a tuple
+    argument can be lost, see implicit_viscosity.cg_solve); the same,
     with m / rho, 1 / rho and p / rho^2, into the wall's padded slot wslot[w] (groups.WallSlots
     rho, vol, irho, prho2, u, v); (x, y) the particle positions (the wall target's). Filler lanes
     (zero mass) weigh nothing."""

@@ -27,7 +27,7 @@ for eq. 4, whose operator (eta/rho)(lap v + 2 grad div v) has eigenvalues up to 
 
 The kernels here are serial: a few microseconds of work per particle array, less than what a
 parallel region costs on two threads once the pool's worker has gone to sleep between two
-kernels (about 10 us, benchmarks/README.md "Parallel regions", 0.10.0). Element by element,
+kernels (10-20 us, benchmarks/README.md "Parallel regions", 0.10.0). Element by element,
 they give the same bits either way.
 """
 
