@@ -325,8 +325,8 @@ def test_each_pair_viscosity_computed_once_is_what_both_targets_compute_to_the_b
 
 def test_the_sweep_and_the_cluster_merge_give_the_same_reverse_map(tmp_path):
     """clusters.reverse_entries has two ways to the map of where each pair sits in the other
-    particle's list: the serial sweep (lists in cluster order, the engine's path without a
-    periodic wrap) and the per-cluster merge with searches (any order). On a flowing tiny flume
+    particle's list: the sweep over the clusters (lists in cluster order, the engine's path
+    without a periodic wrap) and the per-cluster merge with searches (any order). On a flowing tiny flume
     they give the same map, element for element, and it points each entry to an entry that
     holds the pair seen from the other side."""
     path = tmp_path / "tiny.toml"

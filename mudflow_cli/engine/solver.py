@@ -299,7 +299,7 @@ class Engine:
         col = clusters.columns_of(x, np.arange(nf), *grid, self.per_x)
         col[self.kind[:nf] != cells.FLUID] = grid[2]
         perm, ok = clusters.cluster_order(col, y[:nf], 16 * nf)    # from the last order
-        if not ok:                                              # the first build, a restore
+        if not ok:                                  # the first build (input order), a NaN
             perm = np.lexsort((y[:nf], col))
         if np.array_equal(perm, np.arange(nf)):
             return
