@@ -5,7 +5,7 @@ The Python API (docs/api.md; mudflow_cli/api.py): ``load_case``, ``run``, ``swee
 package is cheap: Numba, xarray and the engine load when a function needs them.
 """
 
-__version__ = "0.10.0"
+__version__ = "0.10.1"
 
 from mudflow_cli.api import (  # noqa: E402 - after __version__, which the modules import
     InputError,

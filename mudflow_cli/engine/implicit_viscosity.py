@@ -45,7 +45,7 @@ from mudflow_cli.engine.clusters import gather, lane_offsets
 from mudflow_cli.engine.flags import FASTMATH
 from mudflow_cli.engine.kernel import kernel_shape_lanes, lane_factors
 from mudflow_cli.engine.momentum import CLEARY, STRESS
-from mudflow_cli.engine.simd import LANES, vload, vselect, vsplat, vsqrt, vsum
+from mudflow_cli.engine.simd import LANES, aligned, vload, vselect, vsplat, vsqrt, vsum
 
 MORRIS_BOUNDARY = 0          # rates.BOUNDARY_MORRIS (not imported: rates imports nothing here)
 
@@ -545,7 +545,7 @@ class ViscousSolver:
         # operator unless the closure replaced them
         self._adami_velocity = e.boundary == MORRIS_BOUNDARY and e.wall_mode == WALL_ADAMI
         self._adami = self._adami_velocity and not self._closure
-        z = np.zeros
+        z = aligned                                      # vectors are loaded from them
         npad, nwpad = e.slots.x.size, e.wall_slots.x.size
         if self._stress_slots[0].size != npad:           # sized by the lists of a rebuild
             self._stress_slots = (z(npad), z(npad), z(npad))

@@ -27,6 +27,7 @@ LANES is 4 (256-bit AVX2 registers). 8 (AVX-512) was measured slower here: bench
 import math
 import operator
 
+import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
@@ -92,6 +93,28 @@ def _check_array(arr):
 
 
 # -- memory -----------------------------------------------------------------------------------
+
+LINE = 64          # bytes of a cache line
+
+
+def aligned(size, fill=0.0, dtype=np.float64):
+    """An array of `size` elements set to `fill` whose data start on a cache line (LINE bytes).
+    A vector of LANES doubles at a multiple of LANES then never straddles two lines: numpy
+    gives 16-byte alignment, so half of the vector loads of an array starting 16 or 48 bytes
+    into a line were split loads (benchmarks/README.md, "Aligned slots"). The bits do not
+    change."""
+    dtype = np.dtype(dtype)
+    raw = np.empty(size * dtype.itemsize + LINE, np.uint8)
+    skip = -raw.ctypes.data % LINE
+    out = raw[skip:skip + size * dtype.itemsize].view(dtype)
+    out[:] = fill
+    return out
+
+
+def is_aligned(a):
+    """True if a's data start on a cache line."""
+    return a.ctypes.data % LINE == 0
+
 
 @intrinsic
 def vload(typingctx, arr, i):

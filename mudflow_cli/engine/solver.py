@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mudflow_cli import numerics_defaults
-from mudflow_cli.engine import boundary, cells, clusters, continuity, integrate, momentum, rates
+from mudflow_cli.engine import (boundary, cells, clusters, continuity, integrate, momentum, rates,
+                                simd)
 from mudflow_cli.engine.groups import (Lists, Near, Operator, Slots, WallSlots, Walls, box_of,
                                        model_of)
 from mudflow_cli.engine.implicit_viscosity import ViscousSolver
@@ -282,7 +283,7 @@ class Engine:
 
     @staticmethod
     def _gathered(src, a, fill):
-        out = np.empty(src.size)
+        out = simd.aligned(src.size)
         clusters.gather(src, a, out, fill)
         return out
 
@@ -384,15 +385,16 @@ class Engine:
             fixed, nwpad = self._wall_fixed, self.wsrc.size
             fill = {"rho": self.o.rho0, "irho": 1.0 / self.o.rho0}
             self.wall_slots = WallSlots(**{k: fixed[k] if k in fixed else
-                                           np.full(nwpad, fill.get(k, 0.0))
+                                           simd.aligned(nwpad, fill.get(k, 0.0))
                                            for k in WallSlots._fields})
 
     def _buffer(self, name, size, dtype=np.float64):
         """A view of `size` elements of the engine's work buffer `name`, grown by a quarter when
-        too small (the list sizes change a little at every rebuild)."""
+        too small (the list sizes change a little at every rebuild), its data on a cache line
+        (simd.aligned: the pair loops load its vectors)."""
         pool = self._buffers.get(name)
-        if pool is None or pool.size < size:
-            pool = np.zeros(size + size // 4 + 16, dtype)
+        if pool is None or pool.size < size or not simd.is_aligned(pool):   # a copy: realign
+            pool = simd.aligned(size + size // 4 + 16, 0.0, dtype)
             self._buffers[name] = pool
         return pool[:size]
 
