@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from numba import njit
 
-from mudflow_cli.engine.simd import (LANES, vabs, vany, vexp, vexp_core, vlog, vlog_core, vload,
-                                     vpow, vpow_core, vrint, vselect, vsplat, vsqrt, vstore,
-                                     vsum)
+from mudflow_cli.engine.rheology import chord_viscosity_lanes
+from mudflow_cli.engine.simd import (LANES, vabs, vany, vcat, vexp, vexp_core, vhigh, vlog,
+                                     vlog_core, vload, vlow, vpow, vpow_core, vrint, vselect,
+                                     vsplat, vsqrt, vstore, vsum)
 
 RNG = np.random.default_rng(7)
 A = RNG.normal(size=4 * LANES) * 10.0 ** RNG.integers(-8, 8, size=4 * LANES)
@@ -206,3 +207,70 @@ def test_nan_lanes_are_not_selected_by_ordered_comparisons():
     _arith(a, np.ones(LANES), out)
     assert np.array_equal(out[10], np.where(a < 1.0, a, 0.0))       # NaN < 1 is False
     assert not np.isnan(out[10]).any()
+
+
+@njit(error_model="numpy")
+def _wide_and_narrow(a, b, wide, narrow):
+    """Every operation of the module on two clusters at once (vcat, 2 LANES lanes) and on each
+    cluster alone: rows of `wide` and `narrow` as _arith's and _elementary's, then the chord
+    viscosity of rheology.py, then max / min with a scalar."""
+    for s in range(0, a.size, 2 * LANES):
+        xs = (vload(a, s), vload(a, s + LANES))
+        ys = (vload(b, s), vload(b, s + LANES))
+        x = vcat(xs[0], xs[1])
+        y = vcat(ys[0], ys[1])
+        rows = (x + y, x - y, x * y, x / y, -x, 2.5 * x - y / 3.0, vsqrt(vabs(x)), vrint(x),
+                vselect(y > x, y, x), vselect(x < y, x, 0.0), vexp(x), vlog(x), vexp_core(x),
+                vlog_core(vabs(x)), vpow(vabs(x), y),
+                chord_viscosity_lanes(vabs(x), vabs(y), 3.5, 0.4, 19.0, 200.0, 1e3),
+                chord_viscosity_lanes(vabs(x), vabs(y), 3.5, 0.4, 19.0, 200.0, 1e3, True),
+                max(x, 0.5), min(0.5, y))
+        for r in range(len(rows)):
+            vstore(wide[r], s, vlow(rows[r]))
+            vstore(wide[r], s + LANES, vhigh(rows[r]))
+        for h in range(2):
+            x = xs[h]
+            y = ys[h]
+            rows = (x + y, x - y, x * y, x / y, -x, 2.5 * x - y / 3.0, vsqrt(vabs(x)), vrint(x),
+                    vselect(y > x, y, x), vselect(x < y, x, vsplat(0.0)), vexp(x), vlog(x),
+                    vexp_core(x), vlog_core(vabs(x)), vpow(vabs(x), y),
+                    chord_viscosity_lanes(vabs(x), vabs(y), 3.5, 0.4, 19.0, 200.0, 1e3),
+                    chord_viscosity_lanes(vabs(x), vabs(y), 3.5, 0.4, 19.0, 200.0, 1e3, True),
+                    max(x, 0.5), min(0.5, y))
+            for r in range(len(rows)):
+                vstore(narrow[r], s + h * LANES, rows[r])
+
+
+def test_two_clusters_at_once_give_the_bits_of_each_alone():
+    """vcat / vlow / vhigh and every operation at 2 LANES lanes (the width the pair viscosity
+    pass runs its chord arithmetic at): each lane is the lane of the LANES-wide call, bit for
+    bit, NaN and infinities included, and the halves come back in order."""
+    rng = np.random.default_rng(5)
+    n = 64 * LANES
+    a = rng.normal(size=n) * 10.0 ** rng.integers(-3, 3, size=n)
+    b = rng.normal(size=n) * 10.0 ** rng.integers(-3, 3, size=n)
+    a[:6] = [0.0, -0.0, np.inf, -np.inf, np.nan, 1e-310]
+    wide, narrow = np.zeros((19, n)), np.zeros((19, n))
+    _wide_and_narrow(a, b, wide, narrow)
+    for r in range(19):
+        assert np.array_equal(wide[r], narrow[r], equal_nan=True), r
+    assert np.array_equal(wide[0], a + b, equal_nan=True) and np.isfinite(wide[15][6:]).all()
+
+
+@njit
+def _halves(a, out):
+    v = vcat(vload(a, 0), vload(a, LANES))
+    vstore(out, 0, vhigh(v))                # swapped back: the halves come out as they went in
+    vstore(out, LANES, vlow(v))
+    return vsum(v), vany(v > 2.0 * LANES - 1.5), vany(v > 2.0 * LANES)
+
+
+def test_cat_and_halves_keep_the_lanes_in_order():
+    a = np.arange(2.0 * LANES)
+    out = np.zeros(2 * LANES)
+    total, last_seen, beyond = _halves(a, out)
+    assert np.array_equal(out, np.concatenate([a[LANES:], a[:LANES]]))
+    s = a[0]
+    for k in range(1, 2 * LANES):           # vsum over 2 LANES lanes, in lane order
+        s = s + a[k]
+    assert total == s and last_seen and not beyond

@@ -34,8 +34,8 @@ from mudflow_cli.engine.momentum import (CLEARY, MORRIS, PAIR_CHORD, SPAN_BALANC
                                          chord_rate_lanes, coefficient_lanes, moment_factor_lanes,
                                          pressure_lanes, stress_span_lanes, viscous_lanes)
 from mudflow_cli.engine.rheology import chord_viscosity_lanes, hb_viscosity, shear_rate
-from mudflow_cli.engine.simd import (LANES, vabs, vany, vlane, vload, vselect, vsplat, vsqrt,
-                                     vstore, vsum)
+from mudflow_cli.engine.simd import (LANES, vabs, vany, vcat, vhigh, vlane, vload, vlow, vselect,
+                                     vsplat, vsqrt, vstore, vsum)
 
 BOUNDARY_MORRIS = 0
 BOUNDARY_MONAGHAN = 1
@@ -350,6 +350,18 @@ def particle_terms(n_fluid, model, rho, mass, fslot, vol, irho, prho2, vol_s, ir
             prho2_s[s] = prho2[i]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _put_pair_eta(pair_eta, rev, q, mirror, e):
+    """The pair viscosities e of one list entry (LANES values at q) and, with `mirror`, each
+    lane's value into the lane particle's entry for the target (rev: clusters.reverse_entries)."""
+    vstore(pair_eta, q, e)
+    if mirror:
+        for ln in range(LANES):
+            other = rev[q + ln]
+            if other >= 0:
+                pair_eta[other] = vlane(e, ln)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pair_eta):
     """The chord pair viscosity (eqs. PV1-PV3: momentum.chord_rate_lanes,
@@ -364,7 +376,9 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
     so any thread count gives the same bits. Lanes outside the support keep an older (finite)
     value; pass 2 multiplies them by F = 0. With model.chord_span = SPAN_BALANCE the span of
     PV2 is the stress span of eq. PV5 (momentum.stress_span_lanes) from the slots' viscous
-    acceleration of the last step (fs.avx, fs.avy)."""
+    acceleration of the last step (fs.avx, fs.avy). The chord arithmetic runs on two entries
+    at once (simd.vcat: 2 LANES lanes, twice the work per instruction; the bits of one entry at
+    a time, each lane being its own pair)."""
     ff_start = lists.ff_start
     ff_end, ff_cl, ff_k = near.ff_end, near.ff_cl, near.ff_k
     K = model.K
@@ -389,6 +403,11 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
         lxyi = fs.lxy[si]
         lyxi = fs.lyx[si]
         lyyi = fs.lyy[si]
+        held = False                        # an entry whose viscosity waits for the next one
+        held_q = 0
+        held_mirror = False
+        held_c = vsplat(0.0)
+        held_span = vsplat(0.0)
         for k in range(ff_start[t], ff_end[t]):
             cj = ff_cl[k]
             if cj < ci:
@@ -402,20 +421,29 @@ def pair_viscosity_pass(lists, box, model, fs, x, y, u, v, fslot, near, rev, pai
                                    vload(fs.lxy, s0), vload(fs.lyx, s0), vload(fs.lyy, s0),
                                    vxij, vyij, dx, dy, r2)
             if balance:                     # eq. PV5: the stress span of the momentum balance
-                dtau = stress_span_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
+                span = stress_span_lanes(gi, gj, lxxi, lxyi, lyxi, lyyi, vload(fs.lxx, s0),
                                          vload(fs.lxy, s0), vload(fs.lyx, s0),
                                          vload(fs.lyy, s0), avxi, avyi, vload(fs.avx, s0),
                                          vload(fs.avy, s0), dx, dy, r2, rho0)
-                e = chord_viscosity_lanes(cij, dtau, K, n_index, tau_c, B, eta_cap, True)
             else:
-                e = chord_viscosity_lanes(cij, vabs(gj - gi), K, n_index, tau_c, B, eta_cap)
+                span = vabs(gj - gi)
             q = ff_k[k] * LANES
-            vstore(pair_eta, q, e)
-            if cj > ci:
-                for ln in range(LANES):
-                    other = rev[q + ln]         # the pair in the lane particle's entry
-                    if other >= 0:
-                        pair_eta[other] = vlane(e, ln)
+            if not held:                    # wait for a second entry: both in one call
+                held = True
+                held_q = q
+                held_mirror = cj > ci
+                held_c = cij
+                held_span = span
+                continue
+            e = chord_viscosity_lanes(vcat(held_c, cij), vcat(held_span, span), K, n_index,
+                                      tau_c, B, eta_cap, balance)
+            _put_pair_eta(pair_eta, rev, held_q, held_mirror, vlow(e))
+            _put_pair_eta(pair_eta, rev, q, cj > ci, vhigh(e))
+            held = False
+        if held:                            # an odd entry left: its lanes twice
+            e = chord_viscosity_lanes(vcat(held_c, held_c), vcat(held_span, held_span), K,
+                                      n_index, tau_c, B, eta_cap, balance)
+            _put_pair_eta(pair_eta, rev, held_q, held_mirror, vlow(e))
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

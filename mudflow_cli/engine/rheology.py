@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from mudflow_cli.engine.flags import FASTMATH
-from mudflow_cli.engine.simd import vany, vexp_core, vlog_core, vselect, vsplat
+from mudflow_cli.engine.simd import vany, vexp_core, vlog_core, vselect
 
 EXP_NEGLIGIBLE = 37.5      # e^-x < 2^-54 beyond: 1 - e^-x is 1 to the bit
 
@@ -68,31 +68,31 @@ def chord_viscosity_lanes(c, dlt, K, n_index, tau_c, B, eta_cap, stress_span=Fal
     c^n is e^(n log c) in plain doubles (simd.vlog_core, vexp_core): within (1 + 1.5 |n log c|)
     ulp, a few ulp at the rates of a flow (the two-part simd.vpow_core, 1 ulp, cost 1.8x as much
     and this pass 10 %: benchmarks/README.md, "Cheaper chord arithmetic")."""
-    cp = vselect(c > 1e-300, c, vsplat(1e-300))
+    cp = vselect(c > 1e-300, c, 1e-300)
     icp = 1.0 / cp
     x = B * cp
     small = x < EXP_NEGLIGIBLE
     if vany(small):
-        ex = vselect(small, vexp_core(-vselect(small, x, vsplat(0.0))), vsplat(0.0))
+        ex = vselect(small, vexp_core(-vselect(small, x, 0.0)), 0.0)
     else:
-        ex = vsplat(0.0)
+        ex = 0.0 * cp                # +0 in every lane, cp's width
     plastic = tau_c * vselect(x < 1e-5, x * (1.0 - 0.5 * x), 1.0 - ex)
     if n_index == 1.0:
         power = K * cp
     else:
         # c^n = e^(n log c), the exponent clipped to [-708, 709] (n > 1 as c -> 0: ~3e-308)
         y = n_index * vlog_core(cp)
-        y = vselect(y > -708.0, y, vsplat(-708.0))
-        power = K * vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
+        y = vselect(y > -708.0, y, -708.0)
+        power = K * vexp_core(vselect(y < 709.0, y, 709.0))
     tau = power + plastic
     if stress_span:                 # eq. PV5: dlt is the stress span [Pa]; rate span dlt / tau'
         slope = n_index * power * icp + (tau_c * B) * ex
-        slope = vselect(slope > 1e-300, slope, vsplat(1e-300))
+        slope = vselect(slope > 1e-300, slope, 1e-300)
         rel = dlt * icp / slope
     else:
         rel = dlt * icp
-    rel = vselect(rel < 2.0, rel, vsplat(2.0))
+    rel = vselect(rel < 2.0, rel, 2.0)
     curv = n_index * (n_index - 1.0) * power - tau_c * (x * x) * ex       # tau''(c) c^2
     eta = (tau + curv * (rel * rel) * (1.0 / 24.0)) * icp
-    eta = vselect(tau < eta_cap * cp, eta, vsplat(eta_cap))
-    return vselect(eta < eta_cap, eta, vsplat(eta_cap))
+    eta = vselect(tau < eta_cap * cp, eta, eta_cap)
+    return vselect(eta < eta_cap, eta, eta_cap)

@@ -20,9 +20,14 @@ broadcast first): `a * 2.0 + b`. Comparisons give a `Mask`, which `vselect(mask,
 into a lane-wise choice. This is the only module of mudsph that knows about vector registers:
 the engine's pair kernels use these names, nothing else does.
 
-LANES is 4 (256-bit AVX2 registers). 8 (AVX-512) was measured slower here: benchmarks/README.md,
-"Vector width".
-"""
+LANES is 4 (256-bit AVX2 registers): the width of a cluster (clusters.py) and of `vload`,
+`vstore`, `vsplat`; wider clusters would fill fewer of their lanes (0.45 of the listed lanes are
+inside the support at 4: benchmarks/README.md, "Vector engine, measured"). Every other operation
+takes vectors of any one width, and a scalar operand is broadcast to it: `vcat(a, b)` puts two
+clusters' lanes side by side (2 LANES), `vlow` / `vhigh` take them apart, so that a pass can
+run its arithmetic on two clusters at once, twice the lanes per instruction. Each lane still
+computes its own pair's value, so the bits are those of two LANES-wide calls
+(`tests/test_simd.py`)."""
 
 import math
 import operator
@@ -70,14 +75,36 @@ class _MaskModel(models.PrimitiveModel):
         super().__init__(dmm, fe_type, ir.VectorType(ir.IntType(1), fe_type.width))
 
 
-def _vty():
-    return ir.VectorType(ir.DoubleType(), LANES)
+vec8_t = F64x(2 * LANES)    # two clusters' lanes side by side (vcat): the arithmetic of a pair
+                            # pass at twice the width, each lane still its own pair
 
 
-def _llvm_fn(builder, name, n_args):
-    vty = _vty()
+def _vty(width=LANES):
+    return ir.VectorType(ir.DoubleType(), width)
+
+
+def _llvm_fn(builder, name, n_args, width=LANES):
+    vty = _vty(width)
     return cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty] * n_args),
-                                          f"{name}.v{LANES}f64")
+                                          f"{name}.v{width}f64")
+
+
+def _width_of(*tys):
+    """The common width of the vector types among tys (scalars are broadcast); None if there is
+    no vector or two widths differ."""
+    widths = {t.width for t in tys if isinstance(t, (F64x, Mask))}
+    return widths.pop() if len(widths) == 1 else None
+
+
+def _as_vec(context, builder, value, ty, width):
+    """value (a vector of `width` lanes, or a scalar, then broadcast) as an LLVM vector."""
+    if isinstance(ty, F64x):
+        return value
+    s = context.cast(builder, value, ty, types.float64)
+    v = ir.Constant(_vty(width), ir.Undefined)
+    for k in range(width):
+        v = builder.insert_element(v, s, ir.Constant(_I32, k))
+    return v
 
 
 def _pointer(context, builder, aryty, ary, index):
@@ -158,9 +185,15 @@ def vsplat(typingctx, x):
 def _binary(instruction):
     @intrinsic
     def op(typingctx, a, b):
+        w = _width_of(a, b)
+        if w is None:
+            return None
+
         def codegen(context, builder, sig, args):
-            return getattr(builder, instruction)(args[0], args[1])
-        return vec_t(a, b), codegen
+            x = _as_vec(context, builder, args[0], sig.args[0], w)
+            y = _as_vec(context, builder, args[1], sig.args[1], w)
+            return getattr(builder, instruction)(x, y)
+        return F64x(w)(a, b), codegen
     return op
 
 
@@ -175,15 +208,15 @@ def vneg(typingctx, a):
     """-a (sign flip, as scalar negation: -0.0 for 0.0)."""
     def codegen(context, builder, sig, args):
         return builder.fneg(args[0])
-    return vec_t(a), codegen
+    return F64x(a.width)(a), codegen
 
 
 @intrinsic
 def vsqrt(typingctx, a):
     """Correctly rounded square root of every lane."""
     def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.sqrt", 1), [args[0]])
-    return vec_t(a), codegen
+        return builder.call(_llvm_fn(builder, "llvm.sqrt", 1, a.width), [args[0]])
+    return F64x(a.width)(a), codegen
 
 
 @intrinsic
@@ -192,32 +225,32 @@ def vfma(typingctx, a, b, c):
     from the CPU's FMA unit or, without one, from libm's fma). Only for the exact products of
     the elementary functions below: the pair terms never fuse (no `contract`)."""
     def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.fma", 3), list(args))
-    return vec_t(a, b, c), codegen
+        return builder.call(_llvm_fn(builder, "llvm.fma", 3, a.width), list(args))
+    return F64x(a.width)(a, b, c), codegen
 
 
 @intrinsic
 def vabs(typingctx, a):
     """|a| of every lane."""
     def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.fabs", 1), [args[0]])
-    return vec_t(a), codegen
+        return builder.call(_llvm_fn(builder, "llvm.fabs", 1, a.width), [args[0]])
+    return F64x(a.width)(a), codegen
 
 
 _I64 = ir.IntType(64)
 _MAGIC = 0x4330000000000000        # the bits of 2^52: 2^52 + n holds the integer n in its low bits
 
 
-def _ivty():
-    return ir.VectorType(_I64, LANES)
+def _ivty(width):
+    return ir.VectorType(_I64, width)
 
 
-def _isplat(value):
-    return ir.Constant(_ivty(), [ir.Constant(_I64, value)] * LANES)
+def _isplat(value, width):
+    return ir.Constant(_ivty(width), [ir.Constant(_I64, value)] * width)
 
 
-def _dsplat(value):
-    return ir.Constant(_vty(), [ir.Constant(ir.DoubleType(), value)] * LANES)
+def _dsplat(value, width):
+    return ir.Constant(_vty(width), [ir.Constant(ir.DoubleType(), value)] * width)
 
 
 @intrinsic
@@ -225,41 +258,47 @@ def vexp2_int(typingctx, k):
     """2^k of every lane, exactly, for lanes holding an integer k in [-1022, 1023] (any other
     lane: anything): the bits (k + 1023) << 52, built without an integer conversion (2^52 +
     k + 1023 holds k + 1023 in its low bits)."""
+    w = k.width
+
     def codegen(context, builder, sig, args):
-        biased = builder.fadd(args[0], _dsplat(float(2 ** 52 + 1023)))
-        bits = builder.shl(builder.bitcast(biased, _ivty()), _isplat(52))
-        return builder.bitcast(bits, _vty())
-    return vec_t(k), codegen
+        biased = builder.fadd(args[0], _dsplat(float(2 ** 52 + 1023), w))
+        bits = builder.shl(builder.bitcast(biased, _ivty(w)), _isplat(52, w))
+        return builder.bitcast(bits, _vty(w))
+    return F64x(w)(k), codegen
 
 
 @intrinsic
 def vexponent(typingctx, a):
     """The biased exponent field of every lane's bits, as a double (0 ... 2047; 1023 for
     [1, 2))."""
+    w = a.width
+
     def codegen(context, builder, sig, args):
-        bits = builder.lshr(builder.bitcast(args[0], _ivty()), _isplat(52))
-        bits = builder.and_(bits, _isplat(0x7FF))
-        as_double = builder.bitcast(builder.or_(bits, _isplat(_MAGIC)), _vty())
-        return builder.fsub(as_double, _dsplat(float(2 ** 52)))
-    return vec_t(a), codegen
+        bits = builder.lshr(builder.bitcast(args[0], _ivty(w)), _isplat(52, w))
+        bits = builder.and_(bits, _isplat(0x7FF, w))
+        as_double = builder.bitcast(builder.or_(bits, _isplat(_MAGIC, w)), _vty(w))
+        return builder.fsub(as_double, _dsplat(float(2 ** 52), w))
+    return F64x(w)(a), codegen
 
 
 @intrinsic
 def vmantissa(typingctx, a):
     """Every lane with its exponent field set to 1023 and its sign cleared: the m in [1, 2) of
     a = m 2^e for a normal a."""
+    w = a.width
+
     def codegen(context, builder, sig, args):
-        bits = builder.and_(builder.bitcast(args[0], _ivty()), _isplat(0x000FFFFFFFFFFFFF))
-        return builder.bitcast(builder.or_(bits, _isplat(0x3FF0000000000000)), _vty())
-    return vec_t(a), codegen
+        bits = builder.and_(builder.bitcast(args[0], _ivty(w)), _isplat(0x000FFFFFFFFFFFFF, w))
+        return builder.bitcast(builder.or_(bits, _isplat(0x3FF0000000000000, w)), _vty(w))
+    return F64x(w)(a), codegen
 
 
 @intrinsic
 def vrint(typingctx, a):
     """Every lane rounded to the nearest integer, ties to even (numpy.rint)."""
     def codegen(context, builder, sig, args):
-        return builder.call(_llvm_fn(builder, "llvm.rint", 1), [args[0]])
-    return vec_t(a), codegen
+        return builder.call(_llvm_fn(builder, "llvm.rint", 1, a.width), [args[0]])
+    return F64x(a.width)(a), codegen
 
 
 # -- comparisons and selection ----------------------------------------------------------------
@@ -267,9 +306,14 @@ def vrint(typingctx, a):
 def _compare(op):
     @intrinsic
     def cmp(typingctx, a, b):
+        w = _width_of(a, b)
+        if w is None:
+            return None
+
         def codegen(context, builder, sig, args):
-            return builder.fcmp_ordered(op, args[0], args[1])
-        return mask_t(a, b), codegen
+            return builder.fcmp_ordered(op, _as_vec(context, builder, args[0], sig.args[0], w),
+                                        _as_vec(context, builder, args[1], sig.args[1], w))
+        return Mask(w)(a, b), codegen
     return cmp
 
 
@@ -283,18 +327,26 @@ vne = _compare("!=")        # ordered: false where a lane is NaN
 
 @intrinsic
 def vselect(typingctx, m, a, b):
-    """a where m holds, else b (lane by lane; the lanes not chosen may hold anything)."""
+    """a where m holds, else b (lane by lane; the lanes not chosen may hold anything); a or b
+    may be a scalar, broadcast."""
+    w = _width_of(m, a, b)
+    if w is None:
+        return None
+
     def codegen(context, builder, sig, args):
-        return builder.select(args[0], args[1], args[2])
-    return vec_t(m, a, b), codegen
+        return builder.select(args[0], _as_vec(context, builder, args[1], sig.args[1], w),
+                              _as_vec(context, builder, args[2], sig.args[2], w))
+    return F64x(w)(m, a, b), codegen
 
 
 @intrinsic
 def vany(typingctx, m):
     """True when m holds in at least one lane."""
+    w = m.width
+
     def codegen(context, builder, sig, args):
-        bits = builder.bitcast(args[0], ir.IntType(LANES))
-        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
+        bits = builder.bitcast(args[0], ir.IntType(w))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(w), 0))
     return types.boolean(m), codegen
 
 
@@ -303,9 +355,11 @@ def vany(typingctx, m):
 @intrinsic
 def vsum(typingctx, a):
     """((l0 + l1) + l2) + l3 ...: the lanes summed in lane order (the one fixed reduction)."""
+    w = a.width
+
     def codegen(context, builder, sig, args):
         s = builder.extract_element(args[0], ir.Constant(_I32, 0))
-        for k in range(1, LANES):
+        for k in range(1, w):
             s = builder.fadd(s, builder.extract_element(args[0], ir.Constant(_I32, k)))
         return s
     return types.float64(a), codegen
@@ -323,6 +377,42 @@ def vlane(typingctx, a, k):
     return types.float64(a, k), codegen
 
 
+def _shuffle(builder, a, b, lanes):
+    mask = ir.Constant(ir.VectorType(_I32, len(lanes)), [ir.Constant(_I32, k) for k in lanes])
+    return builder.shuffle_vector(a, b, mask)
+
+
+@intrinsic
+def vcat(typingctx, a, b):
+    """(a, b): two vectors of one width side by side, twice as wide (a's lanes first). With
+    vlow and vhigh it runs the arithmetic of two clusters at once; every lane still computes
+    its own pair's value, so the bits are those of two separate calls."""
+    if not (isinstance(a, F64x) and isinstance(b, F64x) and a.width == b.width):
+        return None
+    w = a.width
+
+    def codegen(context, builder, sig, args):
+        return _shuffle(builder, args[0], args[1], range(2 * w))
+    return F64x(2 * w)(a, b), codegen
+
+
+def _half(high):
+    @intrinsic
+    def half(typingctx, a):
+        if not (isinstance(a, F64x) and a.width % 2 == 0):
+            return None
+        w = a.width // 2
+
+        def codegen(context, builder, sig, args):
+            return _shuffle(builder, args[0], args[0], range(w * high, w * high + w))
+        return F64x(w)(a), codegen
+    return half
+
+
+vlow = _half(0)             # the first half of the lanes of a vcat
+vhigh = _half(1)            # the second half
+
+
 # -- Python operators on vectors --------------------------------------------------------------
 
 def _is_vec(t):
@@ -337,10 +427,8 @@ def _broadcasting(fn):
     def typer(a, b):
         if _is_vec(a) and _is_vec(b):
             return lambda a, b: fn(a, b)
-        if _is_scalar(a) and _is_vec(b):
-            return lambda a, b: fn(vsplat(a), b)
-        if _is_vec(a) and _is_scalar(b):
-            return lambda a, b: fn(a, vsplat(b))
+        if (_is_scalar(a) and _is_vec(b)) or (_is_vec(a) and _is_scalar(b)):
+            return lambda a, b: fn(a, b)            # the intrinsic broadcasts the scalar
         return None
     return typer
 
@@ -362,7 +450,7 @@ def _neg(a):
 def _max(a, b):
     """max(a, b) lane by lane as Python's: b where b > a, else a."""
     if _is_vec(a) or _is_vec(b):
-        return lambda a, b: vselect(vsplat_any(b) > vsplat_any(a), vsplat_any(b), vsplat_any(a))
+        return lambda a, b: vselect(vgt(b, a), b, a)
     return None
 
 
@@ -370,7 +458,7 @@ def _max(a, b):
 def _min(a, b):
     """min(a, b) lane by lane as Python's: b where b < a, else a."""
     if _is_vec(a) or _is_vec(b):
-        return lambda a, b: vselect(vsplat_any(b) < vsplat_any(a), vsplat_any(b), vsplat_any(a))
+        return lambda a, b: vselect(vlt(b, a), b, a)
     return None
 
 
@@ -443,13 +531,13 @@ def vexp(x):
     """exp(x) of every lane, within 1 ulp (vexp_core), over the whole range: 2^k applied in two
     exact factors, so that results near the overflow and subnormal ones are kept; +inf above
     709.78, 0 below -745.13; a NaN lane gives NaN."""
-    xc = vselect(x > _EXP_OVER, vsplat(0.0), x)          # keep the arithmetic finite ...
-    xc = vselect(xc < _EXP_UNDER, vsplat(0.0), xc)
+    xc = vselect(x > _EXP_OVER, 0.0, x)          # keep the arithmetic finite ...
+    xc = vselect(xc < _EXP_UNDER, 0.0, xc)
     k, y = _exp_reduced(xc)
     ka = vrint(k * 0.5)                                   # 2^k = 2^ka 2^(k - ka): both normal
     y = (y * vexp2_int(ka)) * vexp2_int(k - ka)           # for k in [-1075, 1024]
-    y = vselect(x > _EXP_OVER, vsplat(math.inf), y)      # ... and place the limits after
-    return vselect(x < _EXP_UNDER, vsplat(0.0), y)
+    y = vselect(x > _EXP_OVER, math.inf, y)      # ... and place the limits after
+    return vselect(x < _EXP_UNDER, 0.0, y)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -475,7 +563,7 @@ def _log_reduced(a, koff):
 def vlog_core(a):
     """Natural logarithm of every lane for a positive normal a (any other lane: anything),
     within 1 ulp: k ln 2 + log(1 + f) (_log_reduced). vlog adds the limits."""
-    k, f, s, r = _log_reduced(a, vsplat(0.0))
+    k, f, s, r = _log_reduced(a, 0.0)
     hfsq = 0.5 * f * f
     return k * _LN2_HI - ((hfsq - (s * (hfsq + r) + k * _LN2_LO)) - f)
 
@@ -487,11 +575,11 @@ def vlog(a):
     NaN."""
     sub = a < _TINY
     b = vselect(sub, a * _TWO54, a)
-    y = vlog_core(b) - vselect(sub, vsplat(54.0 * _LN2_HI), vsplat(0.0)) \
-        - vselect(sub, vsplat(54.0 * _LN2_LO), vsplat(0.0))
-    y = vselect(veq(a, vsplat(0.0)), vsplat(-math.inf), y)
-    y = vselect(veq(a, vsplat(math.inf)), vsplat(math.inf), y)
-    return vselect(a >= 0.0, y, vsplat(math.nan))       # a < 0 and NaN lanes
+    y = vlog_core(b) - vselect(sub, 54.0 * _LN2_HI, 0.0) \
+        - vselect(sub, 54.0 * _LN2_LO, 0.0)
+    y = vselect(veq(a, 0.0), -math.inf, y)
+    y = vselect(veq(a, math.inf), math.inf, y)
+    return vselect(a >= 0.0, y, math.nan)       # a < 0 and NaN lanes
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -540,9 +628,9 @@ def vpow_core(a, b):
     [e^-708, e^709], and clipped to that range elsewhere (about 3e-308 and
     8e307): e^(y + dy) = e^y (1 + dy), y + dy = b log a with log a in two parts (_log_parts)
     and the product exact (_two_product). vpow has the whole range and the limits."""
-    y, dy = _b_log_a(a, b, vsplat(0.0))
-    y = vselect(y > -708.0, y, vsplat(-708.0))
-    r = vexp_core(vselect(y < 709.0, y, vsplat(709.0)))
+    y, dy = _b_log_a(a, b, 0.0)
+    y = vselect(y > -708.0, y, -708.0)
+    r = vexp_core(vselect(y < 709.0, y, 709.0))
     return r + r * dy
 
 
@@ -552,17 +640,17 @@ def vpow(a, b):
     subnormal a are scaled by 2^54 first, results beyond e^709.78 are inf and below e^-745.13
     zero (subnormal ones kept); 0 ** b = 0 for b > 0 and inf for b < 0, inf ** b the reverse,
     a ** 0 = 1 (also for a NaN a), NaN for a < 0 or a NaN a."""
-    safe = vselect(a > 0.0, a, vsplat(1.0))               # 0, inf, NaN, a < 0: placed below
-    safe = vselect(safe < math.inf, safe, vsplat(1.0))
+    safe = vselect(a > 0.0, a, 1.0)               # 0, inf, NaN, a < 0: placed below
+    safe = vselect(safe < math.inf, safe, 1.0)
     sub = safe < _TINY
     y, dy = _b_log_a(vselect(sub, safe * _TWO54, safe), b,
-                     vselect(sub, vsplat(54.0), vsplat(0.0)))
+                     vselect(sub, 54.0, 0.0))
     r = vexp(y)
     r = r + r * dy
-    r = vselect(y > _EXP_OVER, vsplat(math.inf), r)      # the limits are vexp's (its result
-    r = vselect(y < _EXP_UNDER, vsplat(0.0), r)          # times 1 + dy keeps them finite)
-    zero = veq(a, vsplat(0.0))
-    r = vselect(zero, vselect(b > 0.0, vsplat(0.0), vsplat(math.inf)), r)
-    r = vselect(veq(a, vsplat(math.inf)), vselect(b > 0.0, vsplat(math.inf), vsplat(0.0)), r)
-    r = vselect(a >= 0.0, r, vsplat(math.nan))
-    return vselect(veq(b, vsplat(0.0)), vsplat(1.0), r)
+    r = vselect(y > _EXP_OVER, math.inf, r)      # the limits are vexp's (its result
+    r = vselect(y < _EXP_UNDER, 0.0, r)          # times 1 + dy keeps them finite)
+    zero = veq(a, 0.0)
+    r = vselect(zero, vselect(b > 0.0, 0.0, math.inf), r)
+    r = vselect(veq(a, math.inf), vselect(b > 0.0, math.inf, 0.0), r)
+    r = vselect(a >= 0.0, r, math.nan)
+    return vselect(veq(b, 0.0), 1.0, r)
