@@ -171,6 +171,19 @@ threads = 1
 {extra}"""
 
 
+def tiny_flume_engine(tmp_path, **toml):
+    """An Engine at t = 0 of the tiny flume (tiny_flume_toml(**toml), written into tmp_path)."""
+    from mudflow_cli.config.case import load_case
+    from mudflow_cli.engine import Engine
+    from mudflow_cli.geometry import build_particles
+    from mudflow_cli.simulation import engine_options
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flume_toml(**toml))
+    case = load_case(path)
+    parts, flume = build_particles(case)
+    return Engine(parts, engine_options(case, flume))
+
+
 # -- viscoplastic arrest (tests/test_viscoplastic_arrest.py, benchmarks/viscoplastic_arrest.py) ---
 
 def incline_layer(n_layers, length_cells, dp, layers, rho0, c, g_normal):

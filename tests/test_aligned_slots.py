@@ -9,12 +9,8 @@ import copy
 import numpy as np
 import pytest
 
-from mudflow_cli.config.case import load_case
-from mudflow_cli.engine import Engine
 from mudflow_cli.engine.simd import LANES, LINE, aligned, is_aligned
-from mudflow_cli.geometry import build_particles
-from mudflow_cli.simulation import engine_options
-from sph_cases import tiny_flume_toml
+from sph_cases import tiny_flume_engine
 
 
 @pytest.mark.parametrize("size", [1, 5, 1001, 40_000])
@@ -39,11 +35,7 @@ def _vector_arrays(e):
 
 
 def test_engine_buffers_are_aligned_fresh_and_after_a_copy_and_keep_the_bits(tmp_path):
-    path = tmp_path / "tiny.toml"
-    path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
-    case = load_case(path)
-    parts, flume = build_particles(case)
-    e = Engine(parts, engine_options(case, flume))
+    e = tiny_flume_engine(tmp_path, dp=0.01, end_time=0.3)
     assert e.implicit and e.chord_pairs         # the default scheme: every kind of buffer
     for _ in range(5):
         assert e.step(e.next_dt().dt), e.status_reason

@@ -6,19 +6,12 @@ the bit, what one pass over all wall targets writes."""
 
 import numpy as np
 
-from mudflow_cli.config.case import load_case
-from mudflow_cli.engine import Engine, boundary
-from mudflow_cli.geometry import build_particles
-from mudflow_cli.simulation import engine_options
-from sph_cases import tiny_flume_toml
+from mudflow_cli.engine import boundary
+from sph_cases import tiny_flume_engine
 
 
 def test_the_walls_in_contact_and_at_rest_give_a_pass_over_every_wall(tmp_path):
-    path = tmp_path / "tiny.toml"
-    path.write_text(tiny_flume_toml(dp=0.01, end_time=0.3))
-    case = load_case(path)
-    parts, flume = build_particles(case)
-    e = Engine(parts, engine_options(case, flume))
+    e = tiny_flume_engine(tmp_path, dp=0.01, end_time=0.3)
     contact0 = set(e.walls_in_contact.tolist())
     while e.time < 0.25:
         assert e.step(e.next_dt().dt), e.status_reason
