@@ -75,10 +75,6 @@ class _MaskModel(models.PrimitiveModel):
         super().__init__(dmm, fe_type, ir.VectorType(ir.IntType(1), fe_type.width))
 
 
-vec8_t = F64x(2 * LANES)    # two clusters' lanes side by side (vcat): the arithmetic of a pair
-                            # pass at twice the width, each lane still its own pair
-
-
 def _vty(width=LANES):
     return ir.VectorType(ir.DoubleType(), width)
 
@@ -90,8 +86,10 @@ def _llvm_fn(builder, name, n_args, width=LANES):
 
 
 def _width_of(*tys):
-    """The common width of the vector types among tys (scalars are broadcast); None if there is
-    no vector or two widths differ."""
+    """The common width of the vector types among tys (numbers are broadcast); None if there is
+    no vector, two widths differ or an operand is neither a vector nor a number."""
+    if not all(isinstance(t, (F64x, Mask, types.Float, types.Integer)) for t in tys):
+        return None
     widths = {t.width for t in tys if isinstance(t, (F64x, Mask))}
     return widths.pop() if len(widths) == 1 else None
 
@@ -462,20 +460,6 @@ def _min(a, b):
     return None
 
 
-def vsplat_any(x):
-    """x as a vector: a vector as it is, a scalar broadcast (for overloads)."""
-    raise NotImplementedError     # compiled only, see the overload below
-
-
-@overload(vsplat_any)
-def _vsplat_any(x):
-    if _is_vec(x):
-        return lambda x: x
-    if _is_scalar(x):
-        return lambda x: vsplat(x)
-    return None
-
-
 # -- elementary functions, in lanes -----------------------------------------------------------
 #
 # exp and log as fdlibm computes them (Sun's e_exp.c and e_log.c: the same reductions and
@@ -531,12 +515,12 @@ def vexp(x):
     """exp(x) of every lane, within 1 ulp (vexp_core), over the whole range: 2^k applied in two
     exact factors, so that results near the overflow and subnormal ones are kept; +inf above
     709.78, 0 below -745.13; a NaN lane gives NaN."""
-    xc = vselect(x > _EXP_OVER, 0.0, x)          # keep the arithmetic finite ...
+    xc = vselect(x > _EXP_OVER, 0.0, x)                   # keep the arithmetic finite ...
     xc = vselect(xc < _EXP_UNDER, 0.0, xc)
     k, y = _exp_reduced(xc)
     ka = vrint(k * 0.5)                                   # 2^k = 2^ka 2^(k - ka): both normal
     y = (y * vexp2_int(ka)) * vexp2_int(k - ka)           # for k in [-1075, 1024]
-    y = vselect(x > _EXP_OVER, math.inf, y)      # ... and place the limits after
+    y = vselect(x > _EXP_OVER, math.inf, y)               # ... and place the limits after
     return vselect(x < _EXP_UNDER, 0.0, y)
 
 
@@ -647,8 +631,8 @@ def vpow(a, b):
                      vselect(sub, 54.0, 0.0))
     r = vexp(y)
     r = r + r * dy
-    r = vselect(y > _EXP_OVER, math.inf, r)      # the limits are vexp's (its result
-    r = vselect(y < _EXP_UNDER, 0.0, r)          # times 1 + dy keeps them finite)
+    r = vselect(y > _EXP_OVER, math.inf, r)               # the limits are vexp's (its result
+    r = vselect(y < _EXP_UNDER, 0.0, r)                   # times 1 + dy keeps them finite)
     zero = veq(a, 0.0)
     r = vselect(zero, vselect(b > 0.0, 0.0, math.inf), r)
     r = vselect(veq(a, math.inf), vselect(b > 0.0, math.inf, 0.0), r)
