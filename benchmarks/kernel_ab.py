@@ -48,6 +48,18 @@ def variant_module(module, source: str):
     return mod
 
 
+def step_with(engine, module, name: str, stand_in, steps: int):
+    """`steps` steps of the engine with module.name replaced by stand_in (restored after)."""
+    kernel = getattr(module, name)
+    setattr(module, name, stand_in)
+    try:
+        for _ in range(steps):
+            if not engine.step(engine.next_dt().dt):
+                raise SystemExit(engine.status_reason)
+    finally:
+        setattr(module, name, kernel)
+
+
 def captured_arguments(engine, module, name: str, steps: int = 6):
     """The arguments of the engine's first call of module.name (a deep copy), over a few steps."""
     kernel = getattr(module, name)
@@ -57,13 +69,7 @@ def captured_arguments(engine, module, name: str, steps: int = 6):
         if not seen:
             seen.append(pickle.loads(pickle.dumps(args)))
         return kernel(*args)
-    setattr(module, name, spy)
-    try:
-        for _ in range(steps):
-            if not engine.step(engine.next_dt().dt):
-                raise SystemExit(engine.status_reason)
-    finally:
-        setattr(module, name, kernel)
+    step_with(engine, module, name, spy, steps)
     if not seen:
         raise SystemExit(f"{name} was not called in {steps} steps")
     return seen[0]
@@ -95,13 +101,7 @@ def alternate_in_steps(engine, module, name: str, b, steps: int):
         t0 = time.perf_counter()
         (a if which == 0 else b)(*args)
         times[which].append(time.perf_counter() - t0)
-    setattr(module, name, both)
-    try:
-        for _ in range(steps):
-            if not engine.step(engine.next_dt().dt):
-                raise SystemExit(engine.status_reason)
-    finally:
-        setattr(module, name, a)
+    step_with(engine, module, name, both, steps)
     ta, tb = np.array(times[0]), np.array(times[1])
     n = min(ta.size, tb.size)
     return 1e3 * np.median(ta), 1e3 * np.median(tb), tb[:n] / ta[:n]

@@ -170,11 +170,7 @@ def vsplat(typingctx, x):
         return None
 
     def codegen(context, builder, sig, args):
-        s = context.cast(builder, args[0], sig.args[0], types.float64)
-        v = ir.Constant(_vty(), ir.Undefined)
-        for k in range(LANES):
-            v = builder.insert_element(v, s, ir.Constant(_I32, k))
-        return v
+        return _as_vec(context, builder, args[0], sig.args[0], LANES)
     return vec_t(x), codegen
 
 
